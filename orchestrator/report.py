@@ -28,6 +28,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from . import response  # noqa: E402
 from .control.sweep import plot_fig43  # noqa: E402
 from .errors import ConfigError  # noqa: E402
 from .scenario import CRITERIA, enum_name  # noqa: E402
@@ -84,6 +85,8 @@ def write(result: StudyResult, out: Path) -> list[str]:
 
 
 def _write_all(result: StudyResult, folder: Path) -> list[str]:
+    if result.responses:
+        return _write_responses(result, folder)
     files = ["metrics.csv"]
     metrics = metrics_table(result)
     metrics.to_csv(folder / "metrics.csv", index=False, float_format="%.6g")
@@ -117,6 +120,54 @@ def _write_all(result: StudyResult, folder: Path) -> list[str]:
         files += ["curves.csv", "acc_dtl.png"]
     (folder / "report.md").write_text(_markdown(result, files), encoding="utf-8")
     return ["report.md"] + files
+
+
+def _write_responses(result: StudyResult, folder: Path) -> list[str]:
+    """A response study: the time histories (responses.csv), one plot of them and report.md."""
+    sc = result.scenario
+    response.table(result.responses).to_csv(folder / "responses.csv", index=False, float_format="%.9g")
+    response.plot(result.responses, sc.analysis.signals, folder / "responses.png", title=sc.title)
+    files = ["responses.csv", "responses.png"]
+    (folder / "report.md").write_text(_response_markdown(result, files), encoding="utf-8")
+    return ["report.md"] + files
+
+
+def _response_markdown(result: StudyResult, files: list[str]) -> str:
+    sc, sim = result.scenario, result.scenario.simulation
+    stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    first = result.responses[0]
+    lines = [f"# {sc.title}", "", f"Scenario `{sc.path}`, run {stamp}.", "",
+             "## Conditions", "",
+             f"- Simulation: {sim.stop_time:g} s, communication step {sim.step:g} s, master mode `{sim.mode}`; "
+             f"time is measured from the front wheel's contact with the step (simulation time "
+             f"{response.front_contact(first.spec):g} s); the rear wheel meets it {first.rear_contact:.4g} s later "
+             "(wheelbase / V).", "",
+             "| system | vehicle | vehicle parameters set | road |", "|---|---|---|---|"]
+    lines += _systems_rows([r.spec for r in result.responses])
+    lines += ["", "## Largest excursions", "",
+              "Largest |value| of each signal before the rear wheel's contact and after it.", "",
+              *_table(_excursion_table(result.responses))]
+    if result.findings:
+        lines += ["", "## Claims", "", "| thesis | subject | reference | verdict | why |", "|---|---|---|---|---|"]
+        lines += [f"| {f.claim.text} | {f.claim.subject} | {f.claim.reference} | **{f.verdict}** | {f.why} |"
+                  for f in result.findings]
+        for k, f in enumerate(result.findings):
+            lines += ["", f"Numbers behind claim {k + 1}:", "", *_table(f.numbers)]
+    if sc.notes:
+        lines += ["", "## Notes", "", *[f"- {n}" for n in sc.notes]]
+    lines += ["", "## Responses", "", "![responses](responses.png)", "",
+              "## Files", "", *[f"- [{f}]({f})" for f in files], ""]
+    return "\n".join(lines)
+
+
+def _excursion_table(responses) -> pd.DataFrame:
+    rows = []
+    for r in responses:
+        end = float(r.record["time"].iloc[-1])
+        before, after = response.excursions(r, (0.0, r.rear_contact)), response.excursions(r, (r.rear_contact, end))
+        rows += [{"system": r.spec.name, "signal": name, "before rear contact": before[name],
+                  "after rear contact": after[name]} for name in before]
+    return pd.DataFrame(rows)
 
 
 # ------------------------------------------------------------------- tables
@@ -343,13 +394,36 @@ def _sha256(path: Path) -> str:
 def _road_description(values: dict, fmu: Path, sampled: bool = True) -> str:
     source = enum_name(fmu, "source", values["source"])
     keys = {"single_slope": ("G", "p", "n_co"), "two_slope": ("G", "n0", "p1", "p2", "n_co"),
-            "iso8608": ("iso_class", "n_co"), "file": ("file",)}[source]
+            "iso8608": ("iso_class", "n_co"), "file": ("file",), "step": ("step_height", "step_time")}[source]
     parts = []
     for k in keys:
         v = enum_name(fmu, k, values[k]) if k == "iso_class" else values[k]
         parts.append(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}")
     return (f"{source}: " + ", ".join(parts) + f"; V = {values['V']:g} m/s"
             + (f", ds = {values['ds']:.6g} m" if sampled else ""))
+
+
+def _systems_rows(specs) -> list[str]:
+    """Rows of the conditions table: each system's vehicle, the parameters it sets and its road."""
+    rows = []
+    for spec in specs:
+        params = ", ".join(f"{k} = {_enum_or_value(spec.vehicle_fmu, k, v)}"
+                           for k, v in spec.vehicle_parameters.items()) or "(defaults)"
+        vehicle = spec.vehicle
+        if spec.controller:
+            vehicle += f" + {spec.controller}"
+            params += "; controller: " + (", ".join(f"{k} = {v:.6g}" for k, v in spec.controller_parameters.items())
+                                          or "(defaults)")
+        rows.append(f"| {spec.name} | {vehicle} | {params} | {_road_description(spec.road_values, spec.road_fmu)} |")
+    return rows
+
+
+def _enum_or_value(fmu: Path, name: str, value):
+    """An enumeration parameter by its item name, anything else as it is."""
+    var = next((v for v in model_description(fmu).modelVariables if v.name == name), None)
+    if var is not None and var.type == "Enumeration":
+        return enum_name(fmu, name, value)
+    return value
 
 
 def _markdown(result: StudyResult, files: list[str]) -> str:
@@ -381,17 +455,7 @@ def _markdown(result: StudyResult, files: list[str]) -> str:
         "| system | vehicle | vehicle parameters set | road |",
         "|---|---|---|---|",
     ]
-    for s in result.systems:
-        spec = s.spec
-        params = ", ".join(f"{k} = {enum_name(spec.vehicle_fmu, k, v) if k == 'damper' else v}"
-                           for k, v in spec.vehicle_parameters.items()) or "(defaults)"
-        vehicle = spec.vehicle
-        if spec.controller:
-            vehicle += f" + {spec.controller}"
-            params += "; controller: " + (", ".join(f"{k} = {v:.6g}" for k, v in spec.controller_parameters.items())
-                                          or "(defaults)")
-        lines.append(f"| {spec.name} | {vehicle} | {params} | "
-                     f"{_road_description(spec.road_values, spec.road_fmu)} |")
+    lines += _systems_rows([s.spec for s in result.systems])
     adjustments = [f"- {s.spec.name}: {a}" for s in result.systems for a in s.spec.adjustments]
     if adjustments:
         lines += ["", "Adjusted by the loader:", "", *adjustments]

@@ -10,6 +10,7 @@ index: ``systems[1].parameters.Cs_rebound``.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import math
 import os
@@ -31,25 +32,51 @@ __all__ = [
     "Scenario", "SystemSpec", "Simulation", "Analysis", "Thesis", "SweepSpec", "PassiveSweepSpec", "WeightSweepSpec",
     "Claim", "SWEEP_CLAIMS", "Comparison", "Target", "DESIGNS", "WEIGHTS",
     "load", "parse_override", "write_controller_parameters", "thesis_tables", "enum_value", "enum_name", "parameter_defaults", "FMU_DIR", "CRITERIA_OUTPUTS", "CRITERIA",
+    "HALF_CAR_ENDS", "criteria_outputs", "vehicle_ends", "ANALYSIS_KINDS", "ResponseClaim",
 ]
 
 #: Where `make fmus` puts the FMUs.
 FMU_DIR = Path(__file__).resolve().parent.parent / "fmus"
 ROAD_FMU = "Road"
 
-#: The criteria and the vehicle output each is computed from (units: ACC m/s^2, DTL kN, SWS m).
+#: The criteria (units: ACC m/s^2, DTL kN, SWS m).
 CRITERIA = ("ACC", "DTL", "SWS")
-CRITERIA_OUTPUTS = {"ACC": "car.body_acceleration", "DTL": "car.tyre_load", "SWS": "car.suspension_deflection"}
+#: The ends of a half car; a quarter car has one end, "".
+HALF_CAR_ENDS = ("front", "rear")
+
+
+def criteria_outputs(end: str = "") -> dict[str, str]:
+    """The vehicle output each criterion is computed from, at one end of a half car
+    ("front", "rear") or of a quarter car ("")."""
+    prefix = f"car.{end}_" if end else "car."
+    return {"ACC": f"{prefix}body_acceleration", "DTL": f"{prefix}tyre_load", "SWS": f"{prefix}suspension_deflection"}
+
+
+CRITERIA_OUTPUTS = criteria_outputs()
 
 #: Named standard wirings. quarter_car: the road under a single (front) wheel.
-#: controlled_quarter_car: that, and a controller `ctrl` whose inputs are
-#: fed by the car's outputs of the same names (its road_height by the road)
-#: and whose output feeds the car's input of the same name (force_demand,
-#: damping_demand): see `controller_connections`.
+#: half_car: the road's front and rear tracks under the two wheels (the rear
+#: exactly delayed by wheelbase / V; the loader sets the road's wheelbase to
+#: the car's a + b). controlled_*: that, and a controller `ctrl` whose inputs
+#: are fed by the car's outputs of the same names (its road_height by the
+#: road) and whose outputs feed the car's inputs of the same names
+#: (force_demand, damping_demand, ...): see `controller_connections`.
+_QUARTER_CAR_ROAD = [("road.front_height", "car.road_height"), ("road.front_velocity", "car.road_velocity")]
+_HALF_CAR_ROAD = [("road.front_height", "car.front_road_height"), ("road.front_velocity", "car.front_road_velocity"),
+                  ("road.rear_height", "car.rear_road_height"), ("road.rear_velocity", "car.rear_road_velocity")]
 WIRINGS = {
-    "quarter_car": [("road.front_height", "car.road_height"), ("road.front_velocity", "car.road_velocity")],
-    "controlled_quarter_car": [("road.front_height", "car.road_height"), ("road.front_velocity", "car.road_velocity")],
+    "quarter_car": _QUARTER_CAR_ROAD,
+    "controlled_quarter_car": _QUARTER_CAR_ROAD,
+    "half_car": _HALF_CAR_ROAD,
+    "controlled_half_car": _HALF_CAR_ROAD,
 }
+
+
+def vehicle_ends(vehicle_fmu: Path) -> tuple[str, ...]:
+    """("front", "rear") for a half car (it has both ends' criteria outputs), else ("",)."""
+    outputs = {v.name for v in model_description(vehicle_fmu).modelVariables if v.causality == "output"}
+    half = all(out.removeprefix("car.") in outputs for end in HALF_CAR_ENDS for out in criteria_outputs(end).values())
+    return HALF_CAR_ENDS if half else ("",)
 
 
 def controller_connections(vehicle_fmu: Path, controller_fmu: Path) -> list[tuple[str, str]]:
@@ -116,7 +143,7 @@ SCHEMA = {
     "notes": None,
     "road": PARAMETERS,
     "simulation": dict.fromkeys(("duration", "warmup", "step", "seeds", "mode")),
-    "analysis": dict.fromkeys(("weighting", "band", "ci", "batches", "confidence")),
+    "analysis": dict.fromkeys(("kind", "weighting", "band", "ci", "batches", "confidence", "signals")),
     "report": dict.fromkeys(("timeseries", "reference")),
     "systems": [{
         "name": None, "vehicle": None, "controller": None, "wiring": None, "connections": None,
@@ -127,7 +154,7 @@ SCHEMA = {
         **dict.fromkeys(key for keys in SWEEP_KEYS.values() for key in keys if key != "claims"),
         "claims": [dict.fromkeys(("check", "text", "expected_gap"))],
     }],
-    "claims": [dict.fromkeys(("text", "subject", "reference", "acc", "dtl"))],
+    "claims": [dict.fromkeys(("text", "subject", "reference", "acc", "dtl", "signals", "window", "ratio"))],
 }
 
 _REQUIRED = object()
@@ -170,6 +197,27 @@ class Analysis:
     ci: str
     batches: int
     confidence: float
+    kind: str = "spectra"            # ANALYSIS_KINDS
+    signals: tuple[str, ...] = ()    # response: the recorded time histories, "car.output"
+
+
+#: spectra: criteria with intervals from random-road records; response: the
+#: time histories `signals` after a deterministic event (a step in the road),
+#: plotted with time measured from the front wheel's contact.
+ANALYSIS_KINDS = ("spectra", "response")
+
+
+@dataclass(frozen=True)
+class ResponseClaim:
+    """A thesis claim about a response: over `window` (s after the front wheel meets
+    the step) the subject's largest excursion of each signal is at least `ratio`
+    times the reference's."""
+    text: str
+    subject: str
+    reference: str
+    signals: tuple[str, ...]
+    window: tuple[float, float]
+    ratio: float
 
 
 @dataclass
@@ -192,6 +240,17 @@ class SystemSpec:
     controller_fmu: Path | None = None
     controller_parameters: dict = field(default_factory=dict)
     controller_values: dict = field(default_factory=dict)  # FMU defaults updated with the above
+    ends: tuple[str, ...] = ("",)          # the vehicle's ends whose criteria are reported (HALF_CAR_ENDS or "")
+
+    def at(self, end: str) -> "SystemSpec":
+        """The system as reported at one of its ends: a half car's result at its
+        rear is named `name-rear`; a quarter car's one end "" is the system itself."""
+        return self if end == "" else dataclasses.replace(self, name=f"{self.name}-{end}", ends=(end,))
+
+    @property
+    def result_names(self) -> list[str]:
+        """The names its results go by in reports and claims."""
+        return [self.at(end).name for end in self.ends]
 
     def build(self, seed: int) -> System:
         components = [Component("road", self.road_fmu, {**self.road_parameters, "seed": seed}),
@@ -384,12 +443,14 @@ def _positive(ctx, value, path, what):
     return number
 
 
-def _range(ctx, value, path, what):
-    """[low, high] with 0 < low < high; `what` is said after the rule."""
+def _range(ctx, value, path, what, positive=True):
+    """[low, high] with 0 < low < high (or just low < high); `what` is said after the rule."""
+    lowest = 0 if positive else -math.inf
     if (not isinstance(value, list) or len(value) != 2
             or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) for v in value)
-            or not 0 < value[0] < value[1]):
-        raise ctx.error(path, value, f"[low, high] with 0 < low < high is required ({what})")
+            or not lowest < value[0] < value[1]):
+        rule = "0 < low < high" if positive else "low < high"
+        raise ctx.error(path, value, f"[low, high] with {rule} is required ({what})")
     return float(value[0]), float(value[1])
 
 
@@ -554,6 +615,11 @@ def _analysis(ctx, raw, sim: Simulation) -> Analysis:
     path = "analysis"
     table = raw.get(path, {})
     _keys(ctx, table, SCHEMA[path], path)
+    kind = _choice(ctx, table.get("kind", "spectra"), f"{path}.kind", ANALYSIS_KINDS)
+    if kind == "response":
+        return _response_analysis(ctx, table, path)
+    if "signals" in table:
+        raise ctx.error(f"{path}.signals", table["signals"], 'allowed only with kind = "response"')
     weighting = _choice(ctx, table.get("weighting", "table2.2"), f"{path}.weighting", tuple(WEIGHTINGS))
 
     band = table.get("band", list(DEFAULT_BAND))
@@ -586,6 +652,36 @@ def _analysis(ctx, raw, sim: Simulation) -> Analysis:
                             f"two periods of the band's lower edge ({needed:g} s): use fewer batches "
                             f"or a longer duration")
     return Analysis(weighting, (float(band[0]), float(band[1])), ci, batches, confidence)
+
+
+def _response_analysis(ctx, table, path) -> Analysis:
+    for key in ("weighting", "band", "ci", "batches", "confidence"):
+        if key in table:
+            raise ctx.error(f"{path}.{key}", table[key], 'not used by kind = "response" (it records time histories)')
+    signals = _get(ctx, table, "signals", path, what='the time histories to record, e.g. ["car.rear_tyre_load"]')
+    if (not isinstance(signals, list) or not signals or not all(isinstance(v, str) for v in signals)
+            or len(set(signals)) != len(signals)):
+        raise ctx.error(f"{path}.signals", signals, 'a non-empty array of distinct "component.variable" names')
+    return Analysis("table2.2", DEFAULT_BAND, "seeds", 2, 0.95, kind="response", signals=tuple(signals))
+
+
+def _response_claim(ctx, raw, k, systems, analysis) -> ResponseClaim:
+    path = f"claims[{k}]"
+    for key in ("acc", "dtl"):
+        if key in raw:
+            raise ctx.error(f"{path}.{key}", raw[key], 'a response claim compares signals: give signals, window, ratio')
+    text = _string(ctx, _get(ctx, raw, "text", path, what="the thesis's claim, as a sentence"), f"{path}.text")
+    names = tuple(s.name for s in systems)
+    subject, reference = (_choice(ctx, _get(ctx, raw, key, path, what="a system name"), f"{path}.{key}", names)
+                          for key in ("subject", "reference"))
+    signals = _get(ctx, raw, "signals", path, what="an array of the analysis's signals")
+    if not isinstance(signals, list) or not signals or not all(v in analysis.signals for v in signals):
+        raise ctx.error(f"{path}.signals", signals, f"an array of analysis.signals ({', '.join(analysis.signals)})")
+    window = _range(ctx, _get(ctx, raw, "window", path, what="[from, to] in s after the front wheel's contact"),
+                    f"{path}.window", "seconds after the front wheel meets the step", positive=False)
+    ratio = _positive(ctx, _get(ctx, raw, "ratio", path, what="the least ratio of the excursions"), f"{path}.ratio",
+                      "a ratio > 0")
+    return ResponseClaim(text, subject, reference, tuple(signals), window, ratio)
 
 
 def _fmu_names(fmu_dir: Path) -> list[str]:
@@ -652,51 +748,77 @@ def _system(ctx, raw, k, sim, fmu_dir, names, scenario_road) -> SystemSpec:
     road_values = {**parameter_defaults(road_fmu), **road}
 
     adjustments = []
-    periodic = road_values["source"] != enum_value(road_fmu, "source", "file")
+    source = enum_name(road_fmu, "source", road_values["source"])
+    periodic = source not in ("file", "step")
     if periodic:
         road_path = f"{path}.road" if "V" in raw.get("road", {}) else "road"
         road["ds"], road["length"] = _one_period(ctx, sim, road_values, road_path, adjustments)
         road_values.update(road)
-    else:
+    elif source == "file":
         adjustments.append("the road is a measured profile (not periodic): the record is Hann-windowed")
 
     if "wiring" in raw and "connections" in raw:
         raise ctx.error(f"{path}.connections", raw["connections"], "give either wiring or connections, not both")
+    ends = vehicle_ends(vehicle_fmu)
     if "connections" in raw:
         connections = _connections(ctx, raw["connections"], f"{path}.connections")
         where = f"{path}.connections"
     else:
-        wiring = _choice(ctx, raw.get("wiring", "quarter_car"), f"{path}.wiring", tuple(WIRINGS))
+        family = "half_car" if ends == HALF_CAR_ENDS else "quarter_car"
+        default = f"controlled_{family}" if controller_fmu is not None else family
+        wiring = _choice(ctx, raw.get("wiring", default), f"{path}.wiring", tuple(WIRINGS))
+        if not wiring.endswith(family):
+            raise ctx.error(f"{path}.wiring", wiring, f"{vehicle} is a {family.replace('_', ' ')}: use "
+                                                      f"{json.dumps(family)} or {json.dumps('controlled_' + family)}")
         pairs = WIRINGS[wiring]
-        if wiring == "controlled_quarter_car":
+        if wiring.startswith("controlled_"):
             if controller_fmu is None:
                 raise ctx.error(f"{path}.wiring", wiring, "needs a controller")
             pairs = pairs + controller_connections(vehicle_fmu, controller_fmu)
         connections = [Connection(src, dst) for src, dst in pairs]
         where = f"{path}.wiring"
+    vehicle_values = {**parameter_defaults(vehicle_fmu), **parameters}
+    if any(c.source.startswith("road.rear_") for c in connections):
+        _wheelbase(ctx, raw, path, vehicle_values, road, road_values, adjustments)
 
     thesis = _thesis(ctx, raw["thesis"], f"{path}.thesis") if "thesis" in raw else None
     spec = SystemSpec(name=name, vehicle=vehicle, vehicle_fmu=vehicle_fmu, road_fmu=road_fmu,
                       vehicle_parameters=parameters, road_parameters=road,
-                      vehicle_values={**parameter_defaults(vehicle_fmu), **parameters}, road_values=road_values,
+                      vehicle_values=vehicle_values, road_values=road_values,
                       connections=connections, periodic=periodic, thesis=thesis, adjustments=adjustments,
                       controller=controller, controller_fmu=controller_fmu,
                       controller_parameters=controller_parameters,
                       controller_values={**parameter_defaults(controller_fmu), **controller_parameters}
-                      if controller_fmu else {})
+                      if controller_fmu else {}, ends=ends)
     # Connections and recorded outputs are checked by the master's own rules.
     system = spec.build(sim.seeds[0])
     try:
         system.check()
     except ConfigError as exc:
         raise ctx.error(where, raw.get("connections", raw.get("wiring", "quarter_car")), str(exc)) from None
-    for output in CRITERIA_OUTPUTS.values():
+    for output in CRITERIA_OUTPUTS.values() if ends == ("",) else ():
         try:
             system.variable(output)
         except ConfigError:
             raise ctx.error(f"{path}.vehicle", vehicle,
                             f"the criteria need the output {output} and {vehicle} has none") from None
     return spec
+
+
+def _wheelbase(ctx, raw, path, vehicle_values, road, road_values, adjustments):
+    """The road's rear track must lag the front by the car's own wheelbase a + b."""
+    if not {"a", "b"} <= set(vehicle_values):
+        return
+    wheelbase = vehicle_values["a"] + vehicle_values["b"]
+    given = raw.get("road", {}).get("wheelbase", road.get("wheelbase"))
+    if given is None:
+        road["wheelbase"] = road_values["wheelbase"] = wheelbase
+        adjustments.append(f"road wheelbase = a + b = {wheelbase:g} m, the car's, so the rear wheel meets "
+                           f"the front wheel's road {wheelbase:g} m / V later")
+    elif abs(given - wheelbase) > 1e-9 * wheelbase:
+        where = f"{path}.road.wheelbase" if "wheelbase" in raw.get("road", {}) else "road.wheelbase"
+        raise ctx.error(where, given, f"must equal the car's a + b = {wheelbase:g} m (or be left out: "
+                                      "it is then set to a + b)")
 
 
 def _file_name(ctx, raw, path, names, what):
@@ -739,7 +861,7 @@ def _sweep(ctx, raw, k, names, fmu_dir, road_fmu, road, systems):
     if name in RESERVED_NAMES or name.startswith(("psd_", "fv_", "switching_")):
         raise ctx.error(f"{path}.name", name, f"taken by the report's own files ({', '.join(RESERVED_NAMES)}, "
                                               "psd_*, fv_*, switching_*)")
-    if name in [s.name for s in systems]:
+    if name in [n for s in systems for n in s.result_names]:
         raise ctx.error(f"{path}.name", name, "taken by a system (claims refer to both by name)")
     kind = _choice(ctx, _get(ctx, raw, "kind", path, what=f"one of {', '.join(SWEEP_KINDS)}"),
                    f"{path}.kind", SWEEP_KINDS)
@@ -775,6 +897,13 @@ def _sweep(ctx, raw, k, names, fmu_dir, road_fmu, road, systems):
     if not controller_fmu.exists():
         raise ConfigError(f"{ctx.file}: {path} needs {controller_fmu} (run `make fmus`)")
 
+    for k, spec in enumerate(systems if analysis.kind == "response" else ()):
+        system = spec.build(sim.seeds[0])
+        for j, signal in enumerate(analysis.signals):
+            try:
+                system.variable(signal)
+            except ConfigError as exc:
+                raise ctx.error(f"analysis.signals[{j}]", signal, f"systems[{k}] ({spec.name}): {exc}") from None
     claims_raw = raw.get("claims", [])
     if not isinstance(claims_raw, list):
         raise ctx.error(f"{path}.claims", claims_raw, "an array of [[sweeps.claims]] tables is required")
@@ -889,7 +1018,7 @@ def _comparison(ctx, raw, k, systems, sweeps) -> Comparison:
 
 
 def _target(ctx, value, path, systems, sweeps) -> Target:
-    names = [s.name for s in systems]
+    names = [n for s in systems for n in s.result_names]
     if isinstance(value, list):
         if len(value) < 2 or not all(isinstance(v, str) for v in value):
             raise ctx.error(path, value, "an array of two or more system names (a curve through their points)")
@@ -1046,7 +1175,13 @@ def load(path, overrides=(), fmu_dir: Path = FMU_DIR) -> Scenario:
         raise ctx.error("systems", systems_raw, "at least one [[systems]] table is required")
     systems = []
     for k, entry in enumerate(systems_raw):
-        systems.append(_system(ctx, entry, k, sim, fmu_dir, [s.name for s in systems], road))
+        systems.append(_system(ctx, entry, k, sim, fmu_dir, [n for s in systems for n in s.result_names], road))
+        taken = [n for s in systems[:-1] for n in s.result_names]
+        for name in systems[-1].result_names:
+            if name in taken:
+                raise ctx.error(f"systems[{k}].name", systems[-1].name,
+                                f"its result {name} clashes with another system's (a half car's are name-front, "
+                                "name-rear)")
 
     sweeps_raw = raw.get("sweeps", [])
     if not isinstance(sweeps_raw, list):
@@ -1055,15 +1190,23 @@ def load(path, overrides=(), fmu_dir: Path = FMU_DIR) -> Scenario:
     for k, entry in enumerate(sweeps_raw):
         sweeps.append(_sweep(ctx, entry, k, [s.name for s in sweeps], fmu_dir, road_fmu, road, systems))
 
-    reference, names = report.get("reference"), [s.name for s in systems]
+    reference, names = report.get("reference"), [n for s in systems for n in s.result_names]
     if reference is not None and reference not in names:
         raise ctx.error("report.reference", reference, f"the name of a system is required"
                                                        f"{did_you_mean(str(reference), names)}; "
                                                        f"systems: {', '.join(names)}")
+    for k, spec in enumerate(systems if analysis.kind == "response" else ()):
+        system = spec.build(sim.seeds[0])
+        for j, signal in enumerate(analysis.signals):
+            try:
+                system.variable(signal)
+            except ConfigError as exc:
+                raise ctx.error(f"analysis.signals[{j}]", signal, f"systems[{k}] ({spec.name}): {exc}") from None
     claims_raw = raw.get("claims", [])
     if not isinstance(claims_raw, list):
         raise ctx.error("claims", claims_raw, "an array of [[claims]] tables is required")
-    claims = [_comparison(ctx, entry, k, systems, sweeps) for k, entry in enumerate(claims_raw)]
+    claims = [_response_claim(ctx, entry, k, systems, analysis) if analysis.kind == "response" else
+              _comparison(ctx, entry, k, systems, sweeps) for k, entry in enumerate(claims_raw)]
     return Scenario(path=path, title=title, notes=notes, road=road, simulation=sim, analysis=analysis,
                     timeseries=timeseries, systems=systems, overrides=list(overrides), sweeps=sweeps,
                     reference=reference, claims=claims)

@@ -59,7 +59,7 @@ import numpy as np
 import pandas as pd
 from scipy import interpolate, optimize
 
-from . import linear, road_spectra
+from . import linear, response, road_spectra
 from .control import models as control_models
 from .control import sweep as control_sweep
 from .control.design import limited_state
@@ -69,7 +69,8 @@ from .criteria import (SCALE, Interval, batch_mean_squares, confidence_interval,
 from .errors import ConfigError, SimulationError
 from .master import simulate
 from .scenario import (CRITERIA, CRITERIA_OUTPUTS, WIRINGS, Claim, Comparison, PassiveSweepSpec, Scenario,
-                       SweepSpec, SystemSpec, Target, WeightSweepSpec, controller_connections, enum_name)
+                       SweepSpec, SystemSpec, Target, WeightSweepSpec, controller_connections, criteria_outputs,
+                       enum_name)
 from .spectra import psd
 from .system import bounds, check_parameter, model_description
 from .weighting import psd_weight
@@ -140,6 +141,7 @@ class StudyResult:
     systems: list[SystemResult]
     sweeps: list[SweepResult | CurveResult] = field(default_factory=list)
     findings: list[Finding] = field(default_factory=list)  # the scenario's [[claims]], checked
+    responses: list[response.ResponseResult] = field(default_factory=list)  # analysis kind "response"
 
 
 # ------------------------------------------------------------- linear models
@@ -183,10 +185,10 @@ def road_psd(spec: SystemSpec | SweepSpec):
 
 # ------------------------------------------------------------------ analysis
 
-def _records(frame: pd.DataFrame, samples: int) -> dict[str, np.ndarray]:
-    """One period of each criterion's signal (the master also returns the row
-    at the stop time, which would repeat the first)."""
-    return {name: frame[column].to_numpy()[:samples] for name, column in CRITERIA_OUTPUTS.items()}
+def _records(frame: pd.DataFrame, samples: int, end: str = "") -> dict[str, np.ndarray]:
+    """One period of each criterion's signal at one end of the car (the master
+    also returns the row at the stop time, which would repeat the first)."""
+    return {name: frame[column].to_numpy()[:samples] for name, column in criteria_outputs(end).items()}
 
 
 def _psd_options(spec: SystemSpec) -> dict:
@@ -212,10 +214,15 @@ class _SeedResult:
     record: pd.DataFrame | None         # the time histories, first seed only
 
 
-def _analyse_seed(spec: SystemSpec, frame: pd.DataFrame, scenario: Scenario, keep: bool) -> _SeedResult:
+def _analyse_seed(spec: SystemSpec, frame: pd.DataFrame, scenario: Scenario, keep: bool) -> list[_SeedResult]:
+    """The seed's contribution at each end of the car (spec.ends)."""
+    return [_analyse_end(spec, frame, end, scenario, keep) for end in spec.ends]
+
+
+def _analyse_end(spec: SystemSpec, frame: pd.DataFrame, end: str, scenario: Scenario, keep: bool) -> _SeedResult:
     sim, a = scenario.simulation, scenario.analysis
     fs, options = 1.0 / sim.step, _psd_options(spec)
-    rec = _records(frame, sim.samples)
+    rec = _records(frame, sim.samples, end)
     batch_ms = None
     if a.ci == "batch_means":
         usable = len(rec["ACC"]) - len(rec["ACC"]) % a.batches  # equal batches, none straddling two seeds
@@ -231,7 +238,7 @@ def _analyse_seed(spec: SystemSpec, frame: pd.DataFrame, scenario: Scenario, kee
 
 
 def _simulate_and_analyse(spec: SystemSpec, k: int, scenario: Scenario, record: list[str],
-                          progress: bool) -> _SeedResult:
+                          progress: bool) -> list[_SeedResult]:
     """One seed of one system, simulated and analysed (a pool task)."""
     frame = _simulate(spec, scenario.simulation.seeds[k], scenario.simulation, record, progress)
     return _analyse_seed(spec, frame, scenario, keep=k == 0)
@@ -295,10 +302,12 @@ def run(scenario: Scenario, progress: bool = False, status: Callable[[str], None
     """
     sim = scenario.simulation
     jobs = jobs or os.cpu_count() or 1
+    if scenario.analysis.kind == "response":
+        return _run_responses(scenario, jobs, status)
     tasks, labels = [], []
     for spec in scenario.systems:
         for k, seed in enumerate(sim.seeds):
-            record = list(CRITERIA_OUTPUTS.values())
+            record = [out for end in spec.ends for out in criteria_outputs(end).values()]
             if k == 0:  # only the first seed's time histories are kept
                 record += (["road.front_height"] if scenario.timeseries else []) + plot_variables(spec)
             tasks.append((spec, k, scenario, record, progress and jobs == 1))
@@ -307,11 +316,21 @@ def run(scenario: Scenario, progress: bool = False, status: Callable[[str], None
         # each seed is analysed where it ran, in parallel; the seeds are combined here
         seeds = pool.map(_simulate_and_analyse, tasks, labels)
         n = len(sim.seeds)
-        results = [_combine(spec, seeds[i * n:(i + 1) * n], scenario) for i, spec in enumerate(scenario.systems)]
+        results = [_combine(spec.at(end), [per_end[j] for per_end in seeds[i * n:(i + 1) * n]], scenario)
+                   for i, spec in enumerate(scenario.systems) for j, end in enumerate(spec.ends)]
         sweeps = [_run_any_sweep(spec, scenario, pool, status) for spec in scenario.sweeps]
     result = StudyResult(scenario=scenario, systems=results, sweeps=sweeps)
     result.findings = [_compare(claim, result) for claim in scenario.claims]
     return result
+
+
+def _run_responses(scenario: Scenario, jobs: int, status) -> StudyResult:
+    """Each system's response to the road's event, and the scenario's response claims checked."""
+    with _Pool(jobs, status) as pool:
+        responses = pool.map(response.simulate, [(spec, scenario) for spec in scenario.systems],
+                             [spec.name for spec in scenario.systems])
+    findings = [Finding(claim, *response.check(claim, responses)) for claim in scenario.claims]
+    return StudyResult(scenario=scenario, systems=[], findings=findings, responses=responses)
 
 
 def plot_variables(spec: SystemSpec) -> list[str]:
