@@ -897,13 +897,6 @@ def _sweep(ctx, raw, k, names, fmu_dir, road_fmu, road, systems):
     if not controller_fmu.exists():
         raise ConfigError(f"{ctx.file}: {path} needs {controller_fmu} (run `make fmus`)")
 
-    for k, spec in enumerate(systems if analysis.kind == "response" else ()):
-        system = spec.build(sim.seeds[0])
-        for j, signal in enumerate(analysis.signals):
-            try:
-                system.variable(signal)
-            except ConfigError as exc:
-                raise ctx.error(f"analysis.signals[{j}]", signal, f"systems[{k}] ({spec.name}): {exc}") from None
     claims_raw = raw.get("claims", [])
     if not isinstance(claims_raw, list):
         raise ctx.error(f"{path}.claims", claims_raw, "an array of [[sweeps.claims]] tables is required")
