@@ -4,6 +4,9 @@
     python -m orchestrator fig92 DIR [DIR ...] [--out FILE]
     python -m orchestrator design --law LAW --q1 Q1 --q2 Q2 [--rho R] [--V V] [--road ROAD] [--alpha A]
                                   [--mb KG] [--mw KG] [--kt N/m] [--into SCENARIO --system NAME]
+    python -m orchestrator identify-road MEASUREMENTS.csv --speed V [--vehicle KEY=VALUE ...] [--band LO HI]
+                                  [--fit G,p[,Ct,Mb...]] [--arm-position R] [--out DIR] [--write-scenario PATH]
+    python -m orchestrator identify-road --rms VALUES.toml [--vehicle KEY=VALUE ...] [--fit ...] [--out DIR]
 
 Exit status: 0 done, 1 an FMU failed (SimulationError), 2 a user mistake
 (ConfigError or bad arguments). Errors are one line on stderr, no traceback.
@@ -114,7 +117,106 @@ def _parser() -> argparse.ArgumentParser:
     run_ssp.add_argument("--mode", choices=("ordered", "jacobi"))
     run_ssp.add_argument("--record", nargs="+", metavar="COMPONENT.VARIABLE",
                          help="what to record (default: every Real output)")
+
+    identify = commands.add_parser(
+        "identify-road", help="identify a road's G and p (eq 2.2) from measurements of a passive car (chapter 8)",
+        description="Fit the road S(n) = G n^-p (eq 2.2; flat below --n-co) and optionally car parameters by least "
+                    "squares: from a CSV of measured time histories, on the log PSDs over --band; or, with --rms, "
+                    "from rms values (as Table 8.1, e.g. --rms orchestrator/data/table8_1.toml). Writes the "
+                    "estimates with confidence intervals, the residuals and plots of measured against modelled "
+                    "PSDs into --out.")
+    identify.add_argument("measurements", type=Path, nargs="?", metavar="MEASUREMENTS.csv",
+                          help="CSV with a header: time (s), body_acceleration (m/s^2), arm_acceleration (m/s^2), "
+                               "suspension_displacement (m); uniformly sampled")
+    identify.add_argument("--rms", type=Path, metavar="VALUES.toml",
+                          help="fit from rms values instead (TOML: roads, each with its speed and runs; see "
+                               "orchestrator/data/table8_1.toml); not with MEASUREMENTS.csv, --speed or --band")
+    identify.add_argument("--speed", type=float, metavar="V", help="the run's speed in m/s (required with a CSV)")
+    identify.add_argument("--vehicle", action="append", default=[], metavar="KEY=VALUE",
+                          help="the car in SI, QuarterCarPassive names: Mb, Mw (kg), Ks, Kt (N/m), Cs, Ct (N.s/m); "
+                               "default Table 3.1 (no tyre damping); repeatable or comma-separated, e.g. "
+                               "--vehicle Mb=340,Ct=100 (chapter 8's car); with --rms it overrides the file's car")
+    identify.add_argument("--band", type=float, nargs=2, metavar=("LO", "HI"),
+                          help="fitted band in Hz (default 0.5 15); the record must span 10 periods of LO")
+    identify.add_argument("--signals", metavar="NAMES",
+                          help="comma-separated columns to fit (default all three: body_acceleration,"
+                               "arm_acceleration,suspension_displacement)")
+    identify.add_argument("--fit", default="G,p", metavar="NAMES",
+                          help="fitted parameters, comma-separated: G and any of p, Mb, Mw, Ks, Cs, Kt, Ct "
+                               "(default G,p); the others are held at their values")
+    identify.add_argument("--p", type=float, metavar="P",
+                          help="the slope when p is not fitted (default 3 with --rms, else 2.5)")
+    identify.add_argument("--arm-position", type=float, metavar="R",
+                          help="the arm accelerometer's position as a fraction of the way from the body to the "
+                               "wheel: arm = (1 - R) body + R wheel acceleration (default 1/3, the thesis's)")
+    identify.add_argument("--n-co", type=float, metavar="N",
+                          help="road cut-off wavenumber in cycles/m below which the PSD is flat (default 0.005)")
+    identify.add_argument("--confidence", type=float, default=0.95, help="interval level (default 0.95)")
+    identify.add_argument("--out", type=Path, metavar="DIR",
+                          help="results folder, replaced whole (default: results/identify-<file name>)")
+    identify.add_argument("--write-scenario", type=Path, metavar="PATH",
+                          help="also write a scenario with the identified road(s) and the car(s) as passive "
+                               "systems, runnable with `python -m orchestrator run PATH`")
     return parser
+
+
+def _identify_road(args) -> None:
+    from . import identify, measurements
+
+    if (args.measurements is None) == (args.rms is None):
+        raise ConfigError("identify-road: give either MEASUREMENTS.csv (with --speed) or --rms VALUES.toml")
+    if not 0 < args.confidence < 1:
+        raise ConfigError(f"--confidence {args.confidence:g}: a level between 0 and 1 is required")
+    fit = identify.parse_fit(args.fit)
+    arm = None if args.arm_position is None else identify.check_arm_position(args.arm_position)
+    n_co = None if args.n_co is None else identify.check_n_co(args.n_co)
+    p = None if args.p is None else identify.check_p(args.p)
+    if args.rms is not None:
+        for option, value in (("--speed", args.speed), ("--band", args.band), ("--signals", args.signals)):
+            if value is not None:
+                raise ConfigError(f"{option}: not used with --rms (the file gives each road's speed, the band "
+                                  "of its values and which values there are)")
+        data = identify.read_rms(args.rms, args.vehicle, arm, n_co)
+        result = identify.fit_rms(data, fit, p=3.0 if p is None else p, confidence=args.confidence)
+        out = args.out or Path("results") / f"identify-{args.rms.stem}"
+        files = identify.write_rms_results(result, out)
+        for road in result.roads:
+            e = road.estimates
+            print(f"road {road.road.name}: G = {e['G'].value:.3g} ({e['G'].lo:.3g} - {e['G'].hi:.3g}), "
+                  f"p = {e['p'].value:.3f} " + (f"({e['p'].lo:.3f} - {e['p'].hi:.3f})" if e['p'].fitted else "(fixed)")
+                  + f", residual {road.residual:.3f}"
+                  + (f"; thesis G = {road.road.thesis['G']:g}, p = {road.road.thesis['p']:g}, residual "
+                     f"{road.thesis_residual:.3f}" if road.thesis_residual is not None else ""))
+        text = identify.rms_scenario(result) if args.write_scenario else None
+    else:
+        if args.speed is None:
+            raise ConfigError("--speed: missing; the run's speed in m/s is required with MEASUREMENTS.csv")
+        speed = identify.check_speed(args.speed)
+        vehicle = identify.parse_vehicle(args.vehicle)
+        band = identify.PSD_BAND if args.band is None else tuple(args.band)
+        signals = tuple(measurements.SIGNALS)
+        if args.signals is not None:
+            signals = tuple(s.strip() for s in args.signals.split(",") if s.strip())
+            bad = [s for s in signals if s not in measurements.SIGNALS]
+            if bad or not signals or len(set(signals)) != len(signals):
+                raise ConfigError(f"--signals {args.signals}: one or more of {', '.join(measurements.SIGNALS)}, "
+                                  "each once, is required")
+        m = measurements.read_csv(args.measurements, signals)
+        result = identify.fit_psd(m, speed, vehicle, band, fit, identify.ARM_POSITION if arm is None else arm,
+                                  identify.N_CO if n_co is None else n_co, 2.5 if p is None else p,
+                                  args.confidence)
+        out = args.out or Path("results") / f"identify-{args.measurements.stem}"
+        files = identify.write_psd_results(result, out)
+        e = result.estimates
+        print(f"G = {e['G'].value:.4g} ({e['G'].lo:.4g} - {e['G'].hi:.4g}), p = {e['p'].value:.4f} "
+              + (f"({e['p'].lo:.4f} - {e['p'].hi:.4f})" if e['p'].fitted else "(fixed)")
+              + f", residual {result.residual:.4f}"
+              + "".join(f", {n} = {e[n].value:.4g} ({e[n].lo:.4g} - {e[n].hi:.4g}) {e[n].unit}"
+                        for n in fit if n not in ("G", "p")))
+        text = identify.psd_scenario(result) if args.write_scenario else None
+    print(f"wrote {out}/: {', '.join(files)}", file=sys.stderr)
+    if text is not None:
+        print(f"wrote {identify.write_scenario(args.write_scenario, text)}", file=sys.stderr)
 
 
 def _export_ssp(args) -> None:
@@ -252,7 +354,7 @@ def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     try:
         {"run": _run, "design": _design, "export-ssp": _export_ssp, "run-ssp": _run_ssp,
-         "fig92": _fig92}[args.command](args)
+         "fig92": _fig92, "identify-road": _identify_road}[args.command](args)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
