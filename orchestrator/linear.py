@@ -36,6 +36,7 @@ __all__ = [
     "frequency_response",
     "output_psd",
     "band_mean_square",
+    "band_integral",
     "rms",
     "criteria",
 ]
@@ -269,9 +270,32 @@ def band_mean_square(system, road, V, output, band=DEFAULT_BAND, weighting=None,
     float
         Mean square in (output unit)^2.
     """
+    return float(band_integral(lambda f: output_psd(system, road, V, f, outputs=[output])[output],
+                               band=band, weighting=weighting, per_decade=per_decade))
+
+
+def band_integral(psd, band=DEFAULT_BAND, weighting=None, per_decade=50):
+    """``integral W(f) S(f) df`` over ``band`` for a PSD given as a function.
+
+    The quadrature of ``band_mean_square``, for models whose spectra are
+    not those of one ``StateSpace`` output (e.g. the half car's exactly
+    delayed rear road, ``orchestrator.half_car``).
+
+    Parameters
+    ----------
+    psd : callable
+        ``psd(f)`` with f in Hz, shape (k,), returning the one-sided PSD
+        (unit^2/Hz) of shape (..., k): several spectra may be stacked.
+    band, weighting, per_decade
+        As for ``band_mean_square``.
+
+    Returns
+    -------
+    float or ndarray (...)
+        Mean square(s) in unit^2.
+    """
     f, w = _quadrature(band, per_decade=per_decade)
-    S = output_psd(system, road, V, f, outputs=[output])[output]
-    return float(np.sum(w * psd_weight(f, weighting) * S))
+    return np.sum(w * psd_weight(f, weighting) * np.asarray(psd(f)), axis=-1)
 
 
 def rms(system, road, V, output, band=DEFAULT_BAND, weighting=None, per_decade=50):

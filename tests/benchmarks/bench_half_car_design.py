@@ -1,0 +1,87 @@
+"""Benchmarks of the chapter-7 half-car designs, run as a script (pytest does not
+collect it: timing belongs in a measurement, not in a test):
+
+    .venv/bin/python tests/benchmarks/bench_half_car_design.py [--runs 7]
+
+Times, in wall-clock ms over repeated runs (median, min, max; each benchmark's
+first call is timed apart as its warm-up):
+
+- the uncorrelated K_AU design (q = 4700 tyre, 300 suspension, rho = 1, filtered
+  white noise alpha = 0.005, V = 20 m/s; decoupled quarter-car start, BFGS then Newton);
+- the exact-delay design (q = 5000, 400, front gains on rear measurements held at
+  zero; frequency-domain index with its analytic gradient, started from the
+  uncorrelated design at the same weights);
+- one exact-delay index evaluation (J and gradient) at K_AC, and the Pade-[4/4]
+  model design at K_AC's weights, for scale.
+
+On a machine shared with other jobs the multithreaded BLAS can stall small
+products; OPENBLAS_NUM_THREADS=1 gives steadier figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # run from anywhere without installing
+
+from orchestrator.control import half_car as ch  # noqa: E402
+
+K_AC = np.array([[-18.58, 0.0, -0.84, 3.60, 0.0, 0.0], [-0.63, -22.90, 0.45, -1.38, -0.60, 4.89]])
+
+
+def timed(fn, runs: int) -> tuple[float, list[float]]:
+    """(warm-up ms, ms of each of `runs` further calls)."""
+    t0 = time.perf_counter()
+    fn()
+    warmup = 1e3 * (time.perf_counter() - t0)
+    times = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        fn()
+        times.append(1e3 * (time.perf_counter() - t0))
+    return warmup, times
+
+
+def report(name: str, warmup: float, times: list[float]) -> None:
+    print(f"{name:<48} median {statistics.median(times):9.1f} ms  min {min(times):9.1f}  "
+          f"max {max(times):9.1f}  (n = {len(times)}, warm-up {warmup:.1f} ms)", flush=True)
+
+
+def k_au():
+    return ch.limited_state(ch.design_model("active", "uncorrelated", V=20.0, alpha=0.005),
+                            q_tyre=4700.0, q_suspension=300.0, rho=1.0)
+
+
+def exact():
+    return ch.exact_delay_design(q_tyre=5000.0, q_suspension=400.0, V=20.0, alpha=0.005)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--runs", type=int, default=7, help="timed runs of each design (default 7)")
+    args = parser.parse_args()
+
+    d = k_au()
+    print(f"K_AU design: J = {d.J:.6f}, |grad| = {d.grad_norm:.2e}, converged {d.converged}, "
+          f"{d.iterations} iterations\n{np.array2string(d.K, precision=4, suppress_small=True)}")
+    e = exact()
+    print(f"exact-delay design: J_exact = {e.J:.6f}, |grad| = {e.grad_norm:.2e}, converged {e.converged}, "
+          f"{e.iterations} iterations\n{np.array2string(e.K, precision=4, suppress_small=True)}")
+    report("K_AU design (uncorrelated, limited state)", *timed(k_au, args.runs))
+    report("exact-delay design (q = 5000, 400)", *timed(exact, args.runs))
+    model = ch.design_model("active", "exact")
+    report("exact-delay index + gradient at K_AC",
+           *timed(lambda: ch.exact_delay_index(model, K_AC, q_tyre=5000.0, q_suspension=400.0), 10 * args.runs))
+    pade = ch.design_model("active", "pade", order=4)
+    report("Pade [4/4] design (q = 5000, 400)",
+           *timed(lambda: ch.limited_state(pade, 5000.0, 400.0, held=ch.FRONT_ON_REAR), args.runs))
+
+
+if __name__ == "__main__":
+    main()
