@@ -50,6 +50,9 @@ UNITS = {
     "1/m": ({"m": -1}, None),
     "m3": ({"m": 3}, None),
     "Hz": ({"s": -1}, None),
+    "kg.m2": ({"kg": 1, "m": 2}, ("t.m2", 1e-3)),
+    "rad": ({"rad": 1}, None),
+    "rad/s2": ({"rad": 1, "s": -2}, None),
 }
 
 BASIC_TYPES = {"Real", "Integer", "Boolean", "String"}

@@ -49,6 +49,11 @@ DRIVERS = {
     "Karnopp": ("switchable-1", "ctrl"),
     "ClippedOptimal": ("cont-variable", "ctrl"),
     "Adaptive": ("adaptive", "ctrl"),
+    # condB has no half car: these systems are tests/scenarios/half_cars.toml's
+    "HalfCarPassive": ("half-passive", "car"),
+    "HalfCarActive": ("half-active", "car"),
+    "HalfCarSemiActive": ("half-semi-active-pade", "car"),
+    "HalfCarLimitedState": ("half-active", "ctrl"),
 }
 
 
@@ -57,7 +62,9 @@ def cond_b():
     # The record length sets the road's period and so its profile: pin it, so these
     # runs do not change when condB's own duration does.
     pinned = ["simulation.duration=100.0", "analysis.batches=4"]
-    return {spec.name: spec for spec in scenario.load(ROOT / "scenarios" / "condB.toml", pinned).systems}
+    systems = {spec.name: spec for spec in scenario.load(ROOT / "scenarios" / "condB.toml", pinned).systems}
+    systems.update({spec.name: spec for spec in scenario.load(ROOT / "tests" / "scenarios" / "half_cars.toml").systems})
+    return systems
 
 
 def relative_difference(ours: pd.Series, theirs: pd.Series) -> float:

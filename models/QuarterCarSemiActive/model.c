@@ -6,34 +6,36 @@
  * T_threshold (a demand that changes sooner is ignored), clamped to
  * [C_min, C_max], and the actual coefficient c follows it through the lag
  * T_valve c' = C_accepted - c (c = C_accepted when T_valve = 0).
- * States (z1, z2, z1', z2', c); the valve's memory is discrete state.
+ * States (z1, z2, z1', z2', c); the valve's memory is discrete state. The
+ * valve logic is models/common/valve.h, shared with the half car.
  */
-#include <math.h>
 #include "variables.h"
 #include "quarter_car.h"
+#include "valve.h"
 
-static double clamp(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
+/* The valve's three discrete states in valve.h's order (a negative array size otherwise). */
+typedef char valve_memory_in_order[(D_pending == D_accepted + VALVE_PENDING &&
+                                    D_pending_since == D_accepted + VALVE_PENDING_SINCE) ? 1 : -1];
 
-/* The valve's memory after seeing the demand at time t: `from` -> `to`
-   (may be the same array). A demand is accepted once it has been pending for
-   T_threshold. Outputs use it on a copy, so what they show at a communication
-   point reflects the demand just set; only the step commits it. */
-static void valve_update(const FmuInstance *m, double t, const double *from, double *to) {
-    const double *r = m->r;
-    double demand = clamp(r[R_damping_demand], r[R_C_min], r[R_C_max]);
-    to[D_accepted] = from[D_accepted];
-    to[D_pending] = from[D_pending];
-    to[D_pending_since] = from[D_pending_since];
-    if (demand != to[D_pending]) {
-        to[D_pending] = demand;
-        to[D_pending_since] = t;
-    }
-    if (t - to[D_pending_since] >= r[R_T_threshold] - 1e-9) to[D_accepted] = to[D_pending];
+static ValveSettings valve_settings(const FmuInstance *m) {
+    ValveSettings v;
+    v.C_min = m->r[R_C_min];
+    v.C_max = m->r[R_C_max];
+    v.T_threshold = m->r[R_T_threshold];
+    v.T_valve = m->r[R_T_valve];
+    return v;
+}
+
+/* The valve's memory (discrete states accepted, pending, pending_since) after seeing the demand at t. */
+static void valve_memory_update(const FmuInstance *m, double t, const double *from, double *to) {
+    ValveSettings v = valve_settings(m);
+    valve_update(&v, m->r[R_damping_demand], t, from, to);
 }
 
 /* The actual coefficient: the lagged state, or the accepted demand itself without a lag. */
 static double coefficient(const FmuInstance *m, const double *x, const double *valve) {
-    return m->r[R_T_valve] > 0.0 ? x[X_coefficient] : valve[D_accepted];
+    ValveSettings v = valve_settings(m);
+    return valve_coefficient(&v, x[X_coefficient], valve + D_accepted);
 }
 
 static double suspension_force(const FmuInstance *m, const double *x, double c) {
@@ -41,24 +43,22 @@ static double suspension_force(const FmuInstance *m, const double *x, double c) 
 }
 
 static void derivatives(FmuInstance *m, double t, const double *x, double *dx) {
-    double lag = m->r[R_T_valve];
+    ValveSettings v = valve_settings(m);
     double c = coefficient(m, x, m->discrete);
     quarter_car_motion(m, x, quarter_car_tyre_force(m, t, x), suspension_force(m, x, c), dx);
-    dx[X_coefficient] = lag > 0.0 ? (m->discrete[D_accepted] - x[X_coefficient]) / lag : 0.0;
+    dx[X_coefficient] = valve_rate(&v, x[X_coefficient], m->discrete + D_accepted);
 }
 
 static fmi2Status start(FmuInstance *m) {
-    double *d = m->discrete;
+    ValveSettings v = valve_settings(m);
     quarter_car_start_on_road(m);
     /* The demand at the start is in force from the start. */
-    d[D_pending] = d[D_accepted] = clamp(m->r[R_damping_demand], m->r[R_C_min], m->r[R_C_max]);
-    d[D_pending_since] = m->time - m->r[R_T_threshold];
-    m->x[X_coefficient] = d[D_accepted];
+    m->x[X_coefficient] = valve_start(&v, m->r[R_damping_demand], m->time, m->discrete + D_accepted);
     return fmi2OK;
 }
 
 static fmi2Status before_substep(FmuInstance *m, double t, double *x) {
-    valve_update(m, t, m->discrete, m->discrete);
+    valve_memory_update(m, t, m->discrete, m->discrete);
     if (m->r[R_T_valve] <= 0.0) x[X_coefficient] = m->discrete[D_accepted];
     return fmi2OK;
 }
@@ -67,7 +67,7 @@ static fmi2Status outputs(FmuInstance *m, double t, const double *x) {
     double dx[FMU_N_STATES], valve[FMU_N_DISCRETE];
     double tyre = quarter_car_tyre_force(m, t, x);
     double c;
-    valve_update(m, t, m->discrete, valve);
+    valve_memory_update(m, t, m->discrete, valve);
     c = coefficient(m, x, valve);
     quarter_car_motion(m, x, tyre, suspension_force(m, x, c), dx);
     quarter_car_outputs(m, x, dx, tyre);

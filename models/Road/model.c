@@ -4,6 +4,13 @@
  * time derivatives are outputs; their own time derivatives (V h', V^2 h'')
  * are offered through fmi2GetRealOutputDerivatives so an importer can pass
  * them on to a vehicle that interpolates its road input.
+ *
+ * source = step needs no profile: a step of step_height reaching the front
+ * wheel at step_time and the rear at step_time + wheelbase / V. Its heights
+ * are exact at each time asked (0 before, step_height from that instant on,
+ * with a 1e-9 relative tolerance on the time so a communication point that
+ * names the step time by rounding sees the step); its velocities and all
+ * output derivatives are 0 (the true derivative is a Dirac impulse).
  */
 #include <math.h>
 #include "variables.h"
@@ -29,12 +36,21 @@ static double needed_length(const FmuInstance *m) {
     return 262144.0 * r[R_ds];
 }
 
+/* The step's height at time t for a wheel it reaches at t_step. */
+static double step_height(const FmuInstance *m, double t, double t_step) {
+    return t >= t_step - 1e-9 * fmax(1.0, fabs(t_step)) ? m->r[R_step_height] : 0.0;
+}
+
 static fmi2Status prepare(FmuInstance *m) {
     const double *r = m->r;
     RoadAllocator a = allocator_of(m);
     RoadProfile *profile = NULL;
     char err[512];
     int rc;
+    if (m->i[I_source] == RoadSource_step) {
+        m->model_data = NULL; /* nothing to build */
+        return fmi2OK;
+    }
     if (m->i[I_source] == RoadSource_file) {
         if (!m->s[S_file] || !m->s[S_file][0]) {
             fmu_log(m, fmi2Error, "logStatusError", "variable 'file' is empty: source = file needs a CSV path");
@@ -96,6 +112,13 @@ static fmi2Status outputs(FmuInstance *m, double t, const double *x) {
     double *r = m->r;
     double h, dh;
     (void)x;
+    if (m->i[I_source] == RoadSource_step) {
+        r[R_front_height] = step_height(m, t, r[R_step_time]);
+        r[R_rear_height] = step_height(m, t, r[R_step_time] + r[R_wheelbase] / r[R_V]);
+        r[R_front_velocity] = r[R_rear_velocity] = 0.0;
+        r[R_distance] = r[R_V] * t;
+        return fmi2OK;
+    }
     if (wheel(m, r[R_wheelbase] + r[R_V] * t, &h, &dh, NULL) != fmi2OK) return fmi2Error;
     r[R_front_height] = h;
     r[R_front_velocity] = r[R_V] * dh;
@@ -113,6 +136,10 @@ static fmi2Status output_derivative(FmuInstance *m, int slot, int order, double 
     if (slot == R_front_height || slot == R_front_velocity) s += r[R_wheelbase];
     if (slot == R_distance) {
         *value = r[R_V];
+        return fmi2OK;
+    }
+    if (m->i[I_source] == RoadSource_step) {
+        *value = 0.0;
         return fmi2OK;
     }
     if (wheel(m, s, NULL, &dh, &d2h) != fmi2OK) return fmi2Error;
