@@ -80,6 +80,14 @@ static fmi2Status fmu_fail(FmuInstance *m, const char *fmt, ...) {
 
 static fmi2Status fmu_worst(fmi2Status a, fmi2Status b) { return a > b ? a : b; }
 
+/* A model hook refused: the model said why (or not); say which call failed. */
+static fmi2Status fmu_hook_failed(FmuInstance *m, const char *call, const char *hook, fmi2Status status) {
+    fmu_log(m, status, status == fmi2Discard ? "logStatusDiscard" : "logStatusError",
+            "%s: the model's %s failed (status %d)", call, hook, (int)status);
+    m->state = FMU_ERROR;
+    return status;
+}
+
 static const char *fmu_state_name(FmuLifecycle s) {
     switch (s) {
     case FMU_INSTANTIATED: return "Instantiated";
@@ -165,6 +173,19 @@ static int fmu_settable(FmuInstance *m, const FmuVariable *v, const char *call) 
     return 0;
 }
 
+/* After initialisation nothing checks a tunable parameter again: check it
+   when it is set. */
+static int fmu_tunable_ok(FmuInstance *m, const FmuVariable *v, double value, const char *call) {
+    if (m->state != FMU_STEP_COMPLETE || v->causality != FMU_PARAMETER) return 1;
+    if (!isfinite(value) || (v->has_min && value < v->min) || (v->has_max && value > v->max) ||
+        (v->slot == m->model->integrator_step_slot && v->type == FMU_REAL && !(value > 0.0))) {
+        fmu_fail(m, "%s: tunable parameter '%s' = %.17g is not finite or outside [%.17g, %.17g]", call, v->name, value,
+                 v->has_min ? v->min : -HUGE_VAL, v->has_max ? v->max : HUGE_VAL);
+        return 0;
+    }
+    return 1;
+}
+
 static double fmu_value_as_double(const FmuInstance *m, const FmuVariable *v) {
     switch (v->type) {
     case FMU_REAL: return m->r[v->slot];
@@ -208,11 +229,30 @@ static void fmu_clear_input_derivatives(FmuInstance *m) {
            m->model->n_real * FMU_MAX_INPUT_DERIVATIVE_ORDER * sizeof(double));
 }
 
-static fmi2Status fmu_update_outputs(FmuInstance *m) {
+/* A computed Real (output, local, calculated parameter) that is NaN or
+   infinite is never handed out: the call that computed it fails instead. */
+static const FmuVariable *fmu_nonfinite_result(const FmuInstance *m) {
+    const FmuModel *md = m->model;
+    for (size_t k = 0; k < md->n_variables; k++) {
+        const FmuVariable *v = &md->variables[k];
+        if (v->type == FMU_REAL && v->causality != FMU_PARAMETER && v->causality != FMU_INPUT &&
+            !isfinite(m->r[v->slot]))
+            return v;
+    }
+    return NULL;
+}
+
+static fmi2Status fmu_update_outputs(FmuInstance *m, const char *call) {
     fmi2Status status = fmi2OK;
     if (m->outputs_stale && m->model->hooks->outputs) {
+        const FmuVariable *v;
         status = m->model->hooks->outputs(m, m->time, m->x);
-        if (status > fmi2Warning) m->state = FMU_ERROR;
+        if (status > fmi2Warning) return fmu_hook_failed(m, call, "outputs", status);
+        if ((v = fmu_nonfinite_result(m)) != NULL) {
+            m->outputs_stale = 1;
+            return fmu_fail(m, "%s: variable '%s' = %g at t = %.17g is not a finite number; "
+                               "check the parameters and inputs", call, v->name, m->r[v->slot], m->time);
+        }
     }
     m->outputs_stale = 0;
     return status;
@@ -227,9 +267,13 @@ static uint64_t fmu_hash_bytes(uint64_t h, const void *data, size_t n) {
     return h;
 }
 
+/* What prepare may read: the parameters and the experiment's time span. */
 static uint64_t fmu_parameter_hash(const FmuInstance *m) {
     uint64_t h = 14695981039346656037ULL;
     const FmuModel *md = m->model;
+    h = fmu_hash_bytes(h, &m->start_time, sizeof m->start_time);
+    h = fmu_hash_bytes(h, &m->stop_time, sizeof m->stop_time);
+    h = fmu_hash_bytes(h, &m->stop_time_defined, sizeof m->stop_time_defined);
     for (size_t k = 0; k < md->n_variables; k++) {
         const FmuVariable *v = &md->variables[k];
         if (v->causality != FMU_PARAMETER) continue;
@@ -250,7 +294,7 @@ static void fmu_release(FmuInstance *m) {
     m->model_data = NULL;
 }
 
-static fmi2Status fmu_prepare(FmuInstance *m) {
+static fmi2Status fmu_prepare(FmuInstance *m, const char *call) {
     uint64_t h = fmu_parameter_hash(m);
     fmi2Status status = fmi2OK;
     if (m->prepared && m->prepared_for == h) return fmi2OK;
@@ -259,8 +303,7 @@ static fmi2Status fmu_prepare(FmuInstance *m) {
     if (status > fmi2Warning) {
         if (m->model->hooks->release) m->model->hooks->release(m);
         m->model_data = NULL;
-        m->state = FMU_ERROR;
-        return status;
+        return fmu_hook_failed(m, call, "prepare", status);
     }
     m->prepared = 1;
     m->prepared_for = h;
@@ -325,7 +368,10 @@ static FmuInstance *fmu_instantiate(fmi2String name, fmi2Type type, fmi2String g
         return NULL;
     }
     m = cb->allocateMemory(1, sizeof *m);
-    if (!m) return NULL;
+    if (!m) {
+        cb->logger(cb->componentEnvironment, name, fmi2Error, "logStatusError", "fmi2Instantiate: out of memory");
+        return NULL;
+    }
     m->model = md;
     m->cb = *cb;
     m->logging_on = logging_on != fmi2False;
@@ -379,34 +425,43 @@ static int fmu_same_time(double a, double b) {
     return fabs(a - b) <= 1e-9 * fmax(1.0, fmax(fabs(a), fabs(b)));
 }
 
+/* A bound on the internal steps of one communication step: beyond it the
+   step size is a mistake, and its count would overflow. */
+#define FMU_MAX_SUBSTEPS 1000000000.0
+
 static fmi2Status fmu_do_step(FmuInstance *m, double tc, double h) {
     const FmuModel *md = m->model;
     fmi2Status status = fmi2OK;
     size_t substeps = 1;
     if (!(h > 0.0) || !isfinite(h))
         return fmu_fail(m, "fmi2DoStep: communicationStepSize = %g must be a positive finite number", h);
+    if (!isfinite(tc) || !isfinite(tc + h))
+        return fmu_fail(m, "fmi2DoStep: currentCommunicationPoint = %g with communicationStepSize = %g "
+                           "does not give a finite time", tc, h);
     if (!fmu_same_time(tc, m->time))
         return fmu_fail(m, "fmi2DoStep: currentCommunicationPoint = %.17g does not match the FMU time %.17g",
                         tc, m->time);
     if (m->stop_time_defined && tc + h > m->stop_time && !fmu_same_time(tc + h, m->stop_time))
         return fmu_fail(m, "fmi2DoStep: a step to t = %.17g passes the stopTime %.17g set in fmi2SetupExperiment",
                         tc + h, m->stop_time);
-    m->time = tc;
     if (md->n_states) {
         double step = m->r[md->integrator_step_slot];
-        double ratio = h / step;
-        substeps = (size_t)ceil(ratio - 1e-9 * ratio);
-        if (substeps < 1) substeps = 1;
+        double ratio = h / step, n;
+        if (!(step > 0.0) || !isfinite(step))
+            return fmu_fail(m, "fmi2DoStep: integrator_step = %g must be a positive finite number", step);
+        n = ceil(ratio - 1e-9 * ratio);
+        if (!(n <= FMU_MAX_SUBSTEPS))
+            return fmu_fail(m, "fmi2DoStep: communicationStepSize = %g needs %.3g internal steps of "
+                               "integrator_step = %g, more than %.0f", h, n, step, (double)FMU_MAX_SUBSTEPS);
+        substeps = n < 1.0 ? 1 : (size_t)n;
     }
+    m->time = tc;
     for (size_t k = 0; k < substeps; k++) {
         double t = tc + h * (double)k / (double)substeps;
         double t_next = tc + h * (double)(k + 1) / (double)substeps;
         if (md->hooks->before_substep) {
             status = fmu_worst(status, md->hooks->before_substep(m, t, m->x));
-            if (status > fmi2Warning) {
-                m->state = FMU_ERROR;
-                return status;
-            }
+            if (status > fmi2Warning) return fmu_hook_failed(m, "fmi2DoStep", "before_substep", status);
         }
         if (md->n_states) fmu_rk4(m, t, t_next - t);
     }
@@ -416,7 +471,7 @@ static fmi2Status fmu_do_step(FmuInstance *m, double tc, double h) {
     m->time = tc + h;
     fmu_clear_input_derivatives(m);
     m->outputs_stale = 1;
-    return fmu_worst(status, fmu_update_outputs(m));
+    return fmu_worst(status, fmu_update_outputs(m, "fmi2DoStep"));
 }
 
 /* ------------------------------------------------------------------ */
@@ -424,12 +479,12 @@ static fmi2Status fmu_do_step(FmuInstance *m, double tc, double h) {
 /* fmi2FMUstate (a saved copy of the bytes) and for serialisation.     */
 
 #define FMU_STATE_MAGIC 0x53434653u /* "SFCS" */
-#define FMU_STATE_VERSION 1u
+#define FMU_STATE_VERSION 2u /* 2: model_hash */
 
 typedef struct {
     uint32_t magic, version;
     uint32_t n_real, n_integer, n_boolean, n_string, n_states, n_discrete;
-    uint32_t lifecycle, stop_time_defined, outputs_stale, reserved;
+    uint32_t lifecycle, stop_time_defined, outputs_stale, model_hash;
     uint64_t total_size;
     double start_time, time, stop_time;
 } FmuStateHeader;
@@ -438,6 +493,13 @@ typedef struct {
     size_t size;
     unsigned char *bytes;
 } FmuSavedState;
+
+/* Which model a state belongs to: two models may have the same variable counts. */
+static uint32_t fmu_model_hash(const FmuModel *md) {
+    uint32_t h = 2166136261u;
+    for (const char *p = md->guid; *p; p++) h = (h ^ (unsigned char)*p) * 16777619u;
+    return h;
+}
 
 static size_t fmu_state_size(const FmuInstance *m) {
     const FmuModel *md = m->model;
@@ -468,6 +530,7 @@ static void fmu_state_write(const FmuInstance *m, unsigned char *p, size_t size)
     hd.lifecycle = (uint32_t)m->state;
     hd.stop_time_defined = (uint32_t)m->stop_time_defined;
     hd.outputs_stale = (uint32_t)m->outputs_stale;
+    hd.model_hash = fmu_model_hash(md);
     hd.total_size = size;
     hd.start_time = m->start_time;
     hd.time = m->time;
@@ -498,6 +561,63 @@ static const unsigned char *fmu_get(const unsigned char *p, void *data, size_t n
     return p + n;
 }
 
+static double fmu_payload_double(const unsigned char *p, size_t index) {
+    double v;
+    memcpy(&v, p + index * sizeof v, sizeof v);
+    return v;
+}
+
+static int32_t fmu_payload_int(const unsigned char *p, size_t index) {
+    int32_t v;
+    memcpy(&v, p + index * sizeof v, sizeof v);
+    return v;
+}
+
+/* The values of a well-formed image must be ones the FMU could have reached
+   itself (a damaged or forged image may be well-formed): times finite, Real
+   inputs and input derivatives finite, and once initialised, parameters and
+   inputs within their bounds, the integrator step positive, states and
+   computed Reals finite. Checked on the image, before the instance is touched. */
+static fmi2Status fmu_state_check_values(FmuInstance *m, const FmuStateHeader *hd, const unsigned char *q,
+                                         const char *call) {
+    const FmuModel *md = m->model;
+    const unsigned char *reals = q, *derivs = reals + md->n_real * sizeof(double);
+    const unsigned char *states = derivs + md->n_real * FMU_MAX_INPUT_DERIVATIVE_ORDER * sizeof(double);
+    const unsigned char *ints = states + (md->n_states + md->n_discrete) * sizeof(double);
+    int initialised = (hd->lifecycle & (FMU_STEP_COMPLETE | FMU_STEP_FAILED | FMU_TERMINATED)) != 0;
+    if (!isfinite(hd->start_time) || !isfinite(hd->time) || hd->stop_time_defined > 1 || hd->outputs_stale > 1 ||
+        (hd->stop_time_defined && !(hd->stop_time >= hd->start_time)))
+        return fmu_fail(m, "%s: the state's times or flags are invalid (start %g, time %g, stop %g)", call,
+                        hd->start_time, hd->time, hd->stop_time);
+    for (size_t k = 0; k < md->n_real * FMU_MAX_INPUT_DERIVATIVE_ORDER; k++)
+        if (!isfinite(fmu_payload_double(derivs, k)))
+            return fmu_fail(m, "%s: the state holds a non-finite input derivative", call);
+    for (size_t k = 0; k < md->n_variables; k++) {
+        const FmuVariable *v = &md->variables[k];
+        double value;
+        if (v->type == FMU_STRING || v->type == FMU_BOOLEAN) continue;
+        value = v->type == FMU_REAL ? fmu_payload_double(reals, (size_t)v->slot) : fmu_payload_int(ints, (size_t)v->slot);
+        if (v->type == FMU_REAL && v->causality == FMU_INPUT && !isfinite(value))
+            return fmu_fail(m, "%s: the state holds input '%s' = %g, not a finite number", call, v->name, value);
+        if (!initialised) continue;
+        if (v->causality == FMU_PARAMETER || v->causality == FMU_INPUT) {
+            if (!isfinite(value) || (v->has_min && value < v->min) || (v->has_max && value > v->max))
+                return fmu_fail(m, "%s: the state holds variable '%s' = %.17g, outside its bounds or not finite",
+                                call, v->name, value);
+        } else if (v->type == FMU_REAL && !isfinite(value))
+            return fmu_fail(m, "%s: the state holds variable '%s' = %g, not a finite number", call, v->name, value);
+    }
+    if (initialised) {
+        if (md->n_states && !(fmu_payload_double(reals, (size_t)md->integrator_step_slot) > 0.0))
+            return fmu_fail(m, "%s: the state holds integrator_step = %g, not positive", call,
+                            fmu_payload_double(reals, (size_t)md->integrator_step_slot));
+        for (size_t k = 0; k < md->n_states; k++)
+            if (!isfinite(fmu_payload_double(states, k)))
+                return fmu_fail(m, "%s: the state holds a non-finite continuous state", call);
+    }
+    return fmi2OK;
+}
+
 /* Check a byte image completely before touching the instance: a state from
    another model, a truncated buffer or a wrong size is refused. */
 static fmi2Status fmu_state_read(FmuInstance *m, const unsigned char *p, size_t size, const char *call) {
@@ -512,6 +632,8 @@ static fmi2Status fmu_state_read(FmuInstance *m, const unsigned char *p, size_t 
     if (hd.n_real != md->n_real || hd.n_integer != md->n_integer || hd.n_boolean != md->n_boolean ||
         hd.n_string != md->n_string || hd.n_states != md->n_states || hd.n_discrete != md->n_discrete)
         return fmu_fail(m, "%s: the state belongs to another model (its variable counts differ)", call);
+    if (hd.model_hash != fmu_model_hash(md))
+        return fmu_fail(m, "%s: the state belongs to another model (its GUID differs)", call);
     if (hd.total_size != size)
         return fmu_fail(m, "%s: the state declares %llu bytes but %zu were given", call,
                         (unsigned long long)hd.total_size, size);
@@ -535,6 +657,7 @@ static fmi2Status fmu_state_read(FmuInstance *m, const unsigned char *p, size_t 
     case FMU_STEP_FAILED: case FMU_TERMINATED: case FMU_ERROR: break;
     default: return fmu_fail(m, "%s: the state has an unknown lifecycle %u", call, (unsigned)hd.lifecycle);
     }
+    if (fmu_state_check_values(m, &hd, q, call) > fmi2Warning) return fmi2Error;
     q = fmu_get(q, m->r, md->n_real * sizeof(double));
     q = fmu_get(q, m->input_derivatives, md->n_real * FMU_MAX_INPUT_DERIVATIVE_ORDER * sizeof(double));
     q = fmu_get(q, m->x, md->n_states * sizeof(double));
@@ -567,7 +690,7 @@ static fmi2Status fmu_state_read(FmuInstance *m, const unsigned char *p, size_t 
     m->time = hd.time;
     m->stop_time = hd.stop_time;
     /* Derived data follows the restored parameters. */
-    if (m->state & (FMU_STEP_COMPLETE | FMU_STEP_FAILED | FMU_TERMINATED)) return fmu_prepare(m);
+    if (m->state & (FMU_STEP_COMPLETE | FMU_STEP_FAILED | FMU_TERMINATED)) return fmu_prepare(m, call);
     fmu_release(m);
     return fmi2OK;
 }
@@ -576,22 +699,19 @@ static fmi2Status fmu_state_read(FmuInstance *m, const unsigned char *p, size_t 
    data prepared, states started, outputs computed. Run when leaving
    initialisation and whenever outputs are read during it, since the master
    may read them to initialise the FMUs they feed. */
-static fmi2Status fmu_initial_values(FmuInstance *m) {
+static fmi2Status fmu_initial_values(FmuInstance *m, const char *call) {
     fmi2Status status = fmu_check_bounds(m);
     if (status > fmi2Warning) return status;
     if (m->model->n_states && !(m->r[m->model->integrator_step_slot] > 0.0))
         return fmu_fail(m, "variable 'integrator_step' = %g must be positive", m->r[m->model->integrator_step_slot]);
-    status = fmu_worst(status, fmu_prepare(m));
+    status = fmu_worst(status, fmu_prepare(m, call));
     if (status > fmi2Warning) return status;
     if (m->model->hooks->start) {
         status = fmu_worst(status, m->model->hooks->start(m));
-        if (status > fmi2Warning) {
-            m->state = FMU_ERROR;
-            return status;
-        }
+        if (status > fmi2Warning) return fmu_hook_failed(m, call, "start", status);
     }
     m->outputs_stale = 1;
-    return fmu_worst(status, fmu_update_outputs(m));
+    return fmu_worst(status, fmu_update_outputs(m, call));
 }
 
 /* ================================================================== */
@@ -654,7 +774,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     fmi2Status status;
     INSTANCE(c);
     REQUIRE("fmi2ExitInitializationMode", LEGAL_EXIT_INIT);
-    status = fmu_initial_values(m);
+    status = fmu_initial_values(m, "fmi2ExitInitializationMode");
     if (status > fmi2Warning) return status;
     m->state = FMU_STEP_COMPLETE;
     return status;
@@ -676,9 +796,9 @@ fmi2Status fmi2Reset(fmi2Component c) {
 
 /* Outputs are computed on demand, so values read during initialisation and
    at communication points reflect the inputs set just before. */
-static fmi2Status fmu_before_get(FmuInstance *m) {
-    if (m->state == FMU_INITIALIZATION_MODE && m->outputs_stale) return fmu_initial_values(m);
-    if (m->state == FMU_STEP_COMPLETE) return fmu_update_outputs(m);
+static fmi2Status fmu_before_get(FmuInstance *m, const char *call) {
+    if (m->state == FMU_INITIALIZATION_MODE && m->outputs_stale) return fmu_initial_values(m, call);
+    if (m->state == FMU_STEP_COMPLETE) return fmu_update_outputs(m, call);
     return fmi2OK;
 }
 
@@ -687,7 +807,7 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
     INSTANCE(c);
     REQUIRE("fmi2GetReal", LEGAL_GET);
     REQUIRE_ARG(n == 0 || (vr && value), "fmi2GetReal", "vr and value");
-    status = fmu_before_get(m);
+    status = fmu_before_get(m, "fmi2GetReal");
     if (status > fmi2Warning) return status;
     for (size_t k = 0; k < n; k++) {
         const FmuVariable *v = fmu_variable(m, vr[k], FMU_REAL, "fmi2GetReal");
@@ -702,7 +822,7 @@ fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     INSTANCE(c);
     REQUIRE("fmi2GetInteger", LEGAL_GET);
     REQUIRE_ARG(n == 0 || (vr && value), "fmi2GetInteger", "vr and value");
-    status = fmu_before_get(m);
+    status = fmu_before_get(m, "fmi2GetInteger");
     if (status > fmi2Warning) return status;
     for (size_t k = 0; k < n; k++) {
         const FmuVariable *v = fmu_variable(m, vr[k], FMU_INTEGER, "fmi2GetInteger");
@@ -717,7 +837,7 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
     INSTANCE(c);
     REQUIRE("fmi2GetBoolean", LEGAL_GET);
     REQUIRE_ARG(n == 0 || (vr && value), "fmi2GetBoolean", "vr and value");
-    status = fmu_before_get(m);
+    status = fmu_before_get(m, "fmi2GetBoolean");
     if (status > fmi2Warning) return status;
     for (size_t k = 0; k < n; k++) {
         const FmuVariable *v = fmu_variable(m, vr[k], FMU_BOOLEAN, "fmi2GetBoolean");
@@ -734,7 +854,7 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     for (size_t k = 0; k < n; k++) {
         const FmuVariable *v = fmu_variable(m, vr[k], FMU_STRING, "fmi2GetString");
         if (!v) return fmi2Error;
-        value[k] = m->s[v->slot];
+        value[k] = m->s[v->slot] ? m->s[v->slot] : ""; /* NULL only after an allocation failed */
     }
     return fmi2OK;
 }
@@ -748,6 +868,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
         if (!v || !fmu_settable(m, v, "fmi2SetReal")) return fmi2Error;
         if (v->causality == FMU_INPUT && !isfinite(value[k]))
             return fmu_fail(m, "fmi2SetReal: input '%s' = %g is not a finite number", v->name, value[k]);
+        if (!fmu_tunable_ok(m, v, value[k], "fmi2SetReal")) return fmi2Error;
         m->r[v->slot] = value[k];
     }
     m->outputs_stale = 1;
@@ -760,7 +881,8 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     REQUIRE_ARG(n == 0 || (vr && value), "fmi2SetInteger", "vr and value");
     for (size_t k = 0; k < n; k++) {
         const FmuVariable *v = fmu_variable(m, vr[k], FMU_INTEGER, "fmi2SetInteger");
-        if (!v || !fmu_settable(m, v, "fmi2SetInteger")) return fmi2Error;
+        if (!v || !fmu_settable(m, v, "fmi2SetInteger") || !fmu_tunable_ok(m, v, value[k], "fmi2SetInteger"))
+            return fmi2Error;
         m->i[v->slot] = value[k];
     }
     m->outputs_stale = 1;
@@ -858,6 +980,8 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte b
     INSTANCE(c);
     REQUIRE("fmi2SerializeFMUstate", LEGAL_FMU_STATE);
     REQUIRE_ARG(saved && bytes, "fmi2SerializeFMUstate", "FMUstate and bytes");
+    if (!saved->bytes)
+        return fmu_fail(m, "fmi2SerializeFMUstate: the FMUstate is empty (the call that should have filled it failed)");
     if (size != saved->size)
         return fmu_fail(m, "fmi2SerializeFMUstate: buffer of %zu bytes given, the state has %zu", size, saved->size);
     memcpy(bytes, saved->bytes, size);
@@ -894,6 +1018,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size
     }
     fmu_free(m, saved->bytes);
     saved->bytes = fmu_calloc(m, size, 1);
+    saved->size = saved->bytes ? size : 0;
     if (!saved->bytes) {
         if (!*state) fmu_free(m, saved);
         return fmu_fail(m, "fmi2DeSerializeFMUstate: out of memory");
@@ -949,10 +1074,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
             return fmu_fail(m, "fmi2GetRealOutputDerivatives: order %d for '%s' is outside 1..%d", (int)order[k],
                             v->name, m->model->max_output_derivative_order);
         status = fmu_worst(status, m->model->hooks->output_derivative(m, v->slot, (int)order[k], &value[k]));
-        if (status > fmi2Warning) {
-            m->state = FMU_ERROR;
-            return status;
-        }
+        if (status > fmi2Warning) return fmu_hook_failed(m, "fmi2GetRealOutputDerivatives", "output_derivative", status);
     }
     return status;
 }
