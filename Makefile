@@ -2,6 +2,7 @@
 #   make fmus                 build every FMU under models/ into fmus/
 #   make test                 build, then run the whole test suite (what CI runs)
 #   make check-fmus           only the checks on the FMU artefacts
+#   make fuzz                 only the fuzzing (ASan/UBSan) and valgrind checks of the FMUs
 #   make scenario NAME=ch3    run scenarios/ch3.toml into results/ch3/ (JOBS=n: worker processes)
 #   make bench                benchmarks (timings are measured here, never asserted in tests)
 #   make clean
@@ -13,9 +14,10 @@ STAMP := $(VENV)/.installed
 
 MODELS := $(patsubst models/%/variables.toml,%,$(wildcard models/*/variables.toml))
 FMUS := $(patsubst %,fmus/%.fmu,$(MODELS))
-RUNTIME := $(wildcard models/runtime/*) models/fmu_build.py
+# every model may include the shared headers of models/common
+RUNTIME := $(wildcard models/runtime/*) $(wildcard models/common/*) models/fmu_build.py
 
-.PHONY: all setup fmus test check-fmus scenario bench clean
+.PHONY: all setup fmus test check-fmus fuzz scenario bench clean
 all: fmus
 
 setup: $(STAMP)
@@ -26,6 +28,9 @@ $(STAMP): pyproject.toml
 	@# ecos, the third-party FMI engine the tests run our FMUs in, needs Debian's libtbb12
 	@ldconfig -p | grep -q libtbb.so.12 || { [ "$$(id -u)" = 0 ] && apt-get update -qq && apt-get install -y -qq libtbb12; } \
 	  || echo "notice: the ecos tests need Debian's libtbb12 (apt-get install libtbb12)" >&2
+	@# the memory checks of the FMUs (tests/test_fmu_valgrind.py) run them under valgrind
+	@command -v valgrind >/dev/null || { [ "$$(id -u)" = 0 ] && apt-get update -qq && apt-get install -y -qq valgrind; } \
+	  || echo "notice: tests/test_fmu_valgrind.py needs valgrind (apt-get install valgrind)" >&2
 	touch $@
 
 fmus: $(FMUS)
@@ -39,6 +44,9 @@ test: fmus
 
 check-fmus: fmus
 	$(PY) -m pytest -q tests/test_fmu_artefacts.py tests/test_third_party.py
+
+fuzz: fmus
+	$(PY) -m pytest -q -s tests/test_fmu_fuzz.py tests/test_fmu_valgrind.py
 
 scenario: fmus
 	@test -n "$(NAME)" || { echo "usage: make scenario NAME=<name of a file in scenarios/>" >&2; exit 2; }
