@@ -55,6 +55,7 @@ scenario: fmus
 bench: fmus
 	$(PY) tests/benchmarks/bench_design.py
 	$(PY) tests/benchmarks/bench_stepping.py
+	$(PY) tests/benchmarks/bench_sweeps.py
 
 clean:
 	rm -rf build fmus/*.fmu results

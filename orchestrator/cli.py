@@ -1,6 +1,7 @@
 """Command line:
 
     python -m orchestrator run SCENARIO [--out DIR] [--set key=value ...] [--jobs N] [--quiet]
+                               [--scheduler tcp://HOST:PORT] [--store DIR] [--restart]
     python -m orchestrator fig92 DIR [DIR ...] [--out FILE]
     python -m orchestrator design --law LAW --q1 Q1 --q2 Q2 [--rho R] [--V V] [--road ROAD] [--alpha A]
                                   [--mb KG] [--mw KG] [--kt N/m] [--into SCENARIO --system NAME]
@@ -59,6 +60,14 @@ def _parser() -> argparse.ArgumentParser:
                      help="worker processes for the simulations (default: the number of CPUs, here "
                           f"{os.cpu_count() or 1}); 1 runs them in this process; the results do not depend on it")
     run.add_argument("--quiet", action="store_true", help="no progress output")
+    run.add_argument("--scheduler", metavar="ADDRESS",
+                     help="run the points of grid, list and contour sweeps on this dask.distributed scheduler, "
+                          "e.g. tcp://127.0.0.1:8786 (default: the local process pool of --jobs)")
+    run.add_argument("--store", type=Path, metavar="DIR",
+                     help="folder of the sweeps' point stores (default: .sweeps/<out name>/ beside --out); a run "
+                          "resumes from it when its settings match, so an interrupted sweep loses no point")
+    run.add_argument("--restart", action="store_true",
+                     help="discard the sweeps' stored points and run every point again")
 
     fig92 = commands.add_parser(
         "fig92", help="draw the ACC-DTL charts of several results folders side by side (Fig 9.2)",
@@ -237,16 +246,31 @@ def _run(args) -> None:
     if args.jobs < 1:
         raise ConfigError(f"--jobs {args.jobs}: a number of worker processes >= 1 is required")
     # Imported here so `--help` stays fast and argument errors need no FMU machinery.
-    from . import report, scenario, study
+    from . import report, scenario, study, sweeps
 
     out = args.out or Path("results") / args.scenario.stem
     loaded = scenario.load(args.scenario, args.overrides)  # a mistake in it leaves earlier results alone
     report.clear_previous(out)  # a run that fails must not leave an earlier result looking current
     say = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
-    result = study.run(loaded, progress=not args.quiet, status=say, jobs=args.jobs)
+    store = args.store or out.parent / ".sweeps" / out.name  # beside the results, which report.write replaces
+    with sweeps.using(sweeps.Options(store=store, scheduler=_scheduler(args.scheduler), restart=args.restart,
+                                     progress=not args.quiet)):
+        result = study.run(loaded, progress=not args.quiet, status=say, jobs=args.jobs)
     files = report.write(result, out)
     if say:
         say(f"wrote {out}/: {', '.join(files)}")
+
+
+def _scheduler(address: str | None) -> str | None:
+    """A Dask scheduler address as dask.distributed takes it: tcp://host:port (or tls://, ucx://, inproc://)."""
+    import re
+    if address is None:
+        return None
+    if not re.fullmatch(r"(tcp|tls|ucx|inproc)://[^\s/:]+(:\d{1,5})?/?|(tcp|tls|ucx)://\[[0-9a-fA-F:]+\]:\d{1,5}",
+                        address):
+        raise ConfigError(f"--scheduler {address}: a dask.distributed scheduler address is required, "
+                          "e.g. tcp://127.0.0.1:8786")
+    return address
 
 
 def _fig92(args) -> None:

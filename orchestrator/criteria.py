@@ -204,3 +204,17 @@ def mean_square_interval(ms, scale=1.0, confidence=0.95):
     """t-interval on the mean of band mean squares, reported as rms times ``scale``."""
     mean, lo, hi = confidence_interval(ms, confidence=confidence)
     return Interval(scale * np.sqrt(mean), scale * np.sqrt(max(lo, 0.0)), scale * np.sqrt(hi))
+
+
+def change_interval(subject_ms, reference_ms, confidence=0.95):
+    """Relative change of an rms value from a reference system to a subject run on the
+    same roads, batch by batch (paired batches): ``sqrt(sum s / sum r) - 1`` with a
+    t-interval from the ratio estimator's linearised variance, in which the road both
+    systems share largely cancels (two separate intervals would overlap far sooner)."""
+    s, r = np.asarray(subject_ms, dtype=float), np.asarray(reference_ms, dtype=float)
+    if s.shape != r.shape or s.size < 2:
+        raise ValueError("paired batches of equal number (at least two) are required")
+    R = s.sum() / r.sum()
+    se = np.sqrt(np.var(s - R * r, ddof=1) / s.size) / r.mean()
+    t = stats.t.ppf(0.5 + confidence / 2.0, s.size - 1)
+    return Interval(np.sqrt(R) - 1.0, np.sqrt(max(R - t * se, 0.0)) - 1.0, np.sqrt(R + t * se) - 1.0)

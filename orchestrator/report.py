@@ -28,13 +28,15 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from . import response  # noqa: E402
+from . import preview, response  # noqa: E402
 from .control.sweep import plot_fig43  # noqa: E402
 from .errors import ConfigError  # noqa: E402
 from .scenario import CRITERIA, enum_name  # noqa: E402
-from .study import (PLOT_VARIABLES, TIE, CurveResult, StudyResult, SweepResult, SystemResult,  # noqa: E402
-                    curve_table)
+from .study import (PLOT_VARIABLES, TIE, CurveResult, DesignTable, StudyResult, SweepResult,  # noqa: E402
+                    SystemResult, curve_table)
 from .system import model_description  # noqa: E402
+from . import sweep_report  # noqa: E402
+from .sweeps import DesignSweepResult  # noqa: E402
 
 __all__ = ["clear_previous", "write", "metrics_table", "plot_acc_dtl", "fig92", "MARKER"]
 
@@ -102,6 +104,15 @@ def _write_all(result: StudyResult, folder: Path) -> list[str]:
         files.append("timeseries.csv")
     for sweep in result.sweeps:
         name = sweep.spec.name
+        if isinstance(sweep, DesignTable):
+            sweep.designs.to_csv(folder / f"{name}.csv", index=False, float_format="%.9g")
+            sweep.phase_errors.to_csv(folder / f"{name}_phase.csv", index=False, float_format="%.6g")
+            preview.plot_phase_errors(folder / f"{name}_phase.png", sweep.spec.road_values["V"], sweep.spec.pade)
+            files += [f"{name}.csv", f"{name}_phase.csv", f"{name}_phase.png"]
+            continue
+        if isinstance(sweep, DesignSweepResult):  # grid, list, contour (orchestrator.sweep_report)
+            files += sweep_report.write(sweep, folder)
+            continue
         if isinstance(sweep, CurveResult):
             sweep.points.to_csv(folder / f"{name}.csv", index=False, float_format="%.9g")
             files.append(f"{name}.csv")
@@ -109,7 +120,7 @@ def _write_all(result: StudyResult, folder: Path) -> list[str]:
         plot_fig43(sweep.usable, folder / f"{name}.png", sws=sweep.spec.sws)
         _sweep_points(sweep).to_csv(folder / f"{name}.csv", index=False, float_format="%.9g")
         files += [f"{name}.png", f"{name}.csv"]
-    if result.sweeps:
+    if any(not isinstance(sweep, DesignTable) for sweep in result.sweeps):
         curves = curve_table(result)
         curves.to_csv(folder / "curves.csv", index=False, float_format="%.9g")
         fig, ax = plt.subplots(figsize=(7.5, 5.5), constrained_layout=True)
@@ -145,8 +156,8 @@ def _response_markdown(result: StudyResult, files: list[str]) -> str:
              "| system | vehicle | vehicle parameters set | road |", "|---|---|---|---|"]
     lines += _systems_rows([r.spec for r in result.responses])
     lines += ["", "## Largest excursions", "",
-              "Largest |value| of each signal before the rear wheel's contact and after it.", "",
-              *_table(_excursion_table(result.responses))]
+              "Largest |value| of each signal (SI: m/s^2, N, m) before the rear wheel's contact and after it.", "",
+              *_table(_excursion_table(result.responses, sim.step))]
     if result.findings:
         lines += ["", "## Claims", "", "| thesis | subject | reference | verdict | why |", "|---|---|---|---|---|"]
         lines += [f"| {f.claim.text} | {f.claim.subject} | {f.claim.reference} | **{f.verdict}** | {f.why} |"
@@ -160,11 +171,13 @@ def _response_markdown(result: StudyResult, files: list[str]) -> str:
     return "\n".join(lines)
 
 
-def _excursion_table(responses) -> pd.DataFrame:
+def _excursion_table(responses, step: float) -> pd.DataFrame:
     rows = []
     for r in responses:
         end = float(r.record["time"].iloc[-1])
-        before, after = response.excursions(r, (0.0, r.rear_contact)), response.excursions(r, (r.rear_contact, end))
+        # the rear wheel meets the step at the first communication point at or after its contact time
+        before = response.excursions(r, (0.0, r.rear_contact - 0.5 * step))
+        after = response.excursions(r, (r.rear_contact - 0.5 * step, end))
         rows += [{"system": r.spec.name, "signal": name, "before rear contact": before[name],
                   "after rear contact": after[name]} for name in before]
     return pd.DataFrame(rows)
@@ -492,8 +505,10 @@ def _markdown(result: StudyResult, files: list[str]) -> str:
             lines.append(f"| {s.spec.name} | {seed} | " + " | ".join(_fmt(s.per_seed[c][k]) for c in CRITERIA) + " |")
 
     for sweep in result.sweeps:
-        lines += ["", *(_curve_markdown(sweep, result) if isinstance(sweep, CurveResult) else _sweep_markdown(sweep))]
-    if result.sweeps:
+        lines += ["", *(_design_markdown(sweep) if isinstance(sweep, DesignTable) else
+                        sweep_report.markdown(sweep) if isinstance(sweep, DesignSweepResult) else
+                        _curve_markdown(sweep, result) if isinstance(sweep, CurveResult) else _sweep_markdown(sweep))]
+    if any(not isinstance(sweep, DesignTable) for sweep in result.sweeps):
         lines += ["", "## ACC against DTL", "",
                   "Every system as a point (at its own SWS) and every sweep's usable points as a curve "
                   "(`curves.csv`).", "", "![acc_dtl](acc_dtl.png)"]
@@ -515,6 +530,38 @@ def _markdown(result: StudyResult, files: list[str]) -> str:
         lines += [f"![{f[:-4]}]({f})\n" for f in damper]
     lines += ["## Files", "", *[f"- [{f}]({f})" for f in files], ""]
     return "\n".join(lines)
+
+
+def _design_markdown(sweep: DesignTable) -> list[str]:
+    spec, t = sweep.spec, sweep.designs
+    name = spec.name
+    by = dict(zip(t["design"], t.itertuples(index=False)))
+    printed_ac, exact = by["K_AC (thesis, as printed)"], by["exact-delay design"]
+    printed_au = by["K_AU (thesis, as printed)"]
+    shown = t[["design", "designed on", "J_model", "grad_norm", "J_exact", "rear_ACC", "rear_DTL", "rear_SWS",
+               "front_ACC", "front_DTL", "front_SWS"]]
+    lines = [
+        f"## Sweep `{name}`: wheelbase-preview laws evaluated with the exact delay", "",
+        f"- Active half car (Table 7.1), limited-state law 7.32-7.33, designed on filtered white noise "
+        f"(alpha = {spec.alpha:g} cycles/m) at V = {spec.road_values['V']:g} m/s: uncorrelated at q = "
+        f"{spec.uncorrelated[0]:g} / {spec.uncorrelated[1]:g} (tyre / suspension), correlated at "
+        f"{spec.correlated[0]:g} / {spec.correlated[1]:g}, front gains on rear measurements held at zero; rho = 1.",
+        "- J_model: the index each law minimises, on the model it was designed on (a printed matrix: that "
+        "model's index at its gains, and the gradient over the gains its search was free to change). J_exact: "
+        f"the same index with the rear road exactly delayed, at the correlated weights for every row. "
+        "Criteria: exact frequency domain, rear road e^(-j w l/V) times the front, on the scenario's road.",
+        f"- The exact-delay design reaches J_exact = {exact.J_exact:.6g} against K_AC's {printed_ac.J_exact:.6g} "
+        f"({_pct(exact.J_exact, printed_ac.J_exact)}): "
+        + ("at or below it." if exact.J_exact <= printed_ac.J_exact else "**above it**."),
+        f"- K_AC against K_AU, rear: ACC {_pct(printed_ac.rear_ACC, printed_au.rear_ACC)}, DTL "
+        f"{_pct(printed_ac.rear_DTL, printed_au.rear_DTL)}, SWS {_pct(printed_ac.rear_SWS, printed_au.rear_SWS)}.",
+        "", *_table(shown), "",
+        f"Gains (kN/m, kNs/m; `Kf_*` front force, `Kr_*` rear force) in `{name}.csv`.", "",
+        "Phase error of each delay approximation against the exact delay (degrees):", "",
+        *_table(sweep.phase_errors.drop(columns=["kind", "order"])), "",
+        f"![{name}_phase]({name}_phase.png)",
+    ]
+    return lines
 
 
 def _sweep_markdown(sweep: SweepResult) -> list[str]:

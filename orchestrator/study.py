@@ -59,23 +59,24 @@ import numpy as np
 import pandas as pd
 from scipy import interpolate, optimize
 
-from . import linear, response, road_spectra
+from . import half_car, linear, preview, response, road_spectra, sweeps
 from .control import models as control_models
 from .control import sweep as control_sweep
 from .control.design import limited_state
 from .control.models import FMU_SIGNALS
-from .criteria import (SCALE, Interval, batch_mean_squares, confidence_interval, criteria, criteria_from_spectra,
-                       mean_square_interval)
+from .criteria import (SCALE, Interval, batch_mean_squares, change_interval, confidence_interval, criteria,
+                       criteria_from_spectra, mean_square_interval)
 from .errors import ConfigError, SimulationError
 from .master import simulate
-from .scenario import (CRITERIA, CRITERIA_OUTPUTS, WIRINGS, Claim, Comparison, PassiveSweepSpec, Scenario,
+from .scenario import (CRITERIA, CRITERIA_OUTPUTS, WIRINGS, Claim, Comparison, PassiveSweepSpec, PreviewDesignSpec,
+                       Scenario,
                        SweepSpec, SystemSpec, Target, WeightSweepSpec, controller_connections, criteria_outputs,
                        enum_name)
 from .spectra import psd
 from .system import bounds, check_parameter, model_description
 from .weighting import psd_weight
 
-__all__ = ["SystemResult", "StudyResult", "SweepResult", "CurveResult", "Finding", "run", "linear_model",
+__all__ = ["SystemResult", "StudyResult", "SweepResult", "CurveResult", "DesignTable", "Finding", "run", "linear_model",
            "road_psd", "run_sweep", "curves", "curve_table", "plot_variables", "PLOT_VARIABLES", "TIE"]
 
 
@@ -101,6 +102,7 @@ class SystemResult:
     spectra: dict[str, np.ndarray]         # "ACC": weighted body acc (m/s^2)^2/Hz, "DTL": tyre load kN^2/Hz
     exact_spectra: dict[str, np.ndarray] | None
     first_record: pd.DataFrame             # the recorded time histories of the first seed
+    batch_ms: dict[str, np.ndarray] | None = None  # criterion -> band mean square of every batch, seed by seed
 
 
 @dataclass
@@ -136,6 +138,16 @@ class CurveResult:
 
 
 @dataclass
+class DesignTable:
+    """A preview_designs sweep: one row per law (preview.compare_designs) and the
+    phase error of each Pade approximation against the exact delay."""
+
+    spec: PreviewDesignSpec
+    designs: pd.DataFrame
+    phase_errors: pd.DataFrame
+
+
+@dataclass
 class StudyResult:
     scenario: Scenario
     systems: list[SystemResult]
@@ -146,9 +158,16 @@ class StudyResult:
 
 # ------------------------------------------------------------- linear models
 
+#: Half-car FMU parameter -> ``half_car`` model argument.
+HALF_CAR_PARAMETERS = {"Mb": "mb", "Ib": "ib", "Mwf": "mwf", "Mwr": "mwr", "Ktf": "ktf", "Ktr": "ktr", "Ctf": "ctf",
+                       "Ctr": "ctr", "Ksf": "ksf", "Ksr": "ksr", "Csf": "csf", "Csr": "csr", "a": "a", "b": "b"}
+
+
 def linear_model(spec: SystemSpec) -> linear.StateSpace | None:
     """The exact linear model of a system's vehicle (closed loop if controlled), or None if it is not linear."""
     v = spec.vehicle_values
+    if spec.ends != ("",):
+        return _half_car_model(spec)
     if spec.controller is None:
         if spec.vehicle == "QuarterCarPassive" and enum_name(spec.vehicle_fmu, "damper", v["damper"]) == "linear":
             return linear.quarter_car_passive(mb=v["Mb"], mw=v["Mw"], ks=v["Ks"], cs=v["Cs"], kt=v["Kt"], ct=v["Ct"])
@@ -163,9 +182,31 @@ def linear_model(spec: SystemSpec) -> linear.StateSpace | None:
     return None
 
 
-def _standard_wiring(spec: SystemSpec) -> bool:
-    """Whether the controller sees the signals the closed-loop model feeds back (the controlled_quarter_car wiring)."""
-    pairs = WIRINGS["controlled_quarter_car"] + controller_connections(spec.vehicle_fmu, spec.controller_fmu)
+def _half_car_model(spec: SystemSpec) -> linear.StateSpace | None:
+    """A half car's exact model: passive, or active under HalfCarLimitedState with an ideal actuator;
+    its rear road the exactly delayed road input or, in pade mode, the FMU's own approximation."""
+    v = spec.vehicle_values
+    if not set(HALF_CAR_PARAMETERS) <= set(v):
+        return None
+    car = {arg: v[name] for name, arg in HALF_CAR_PARAMETERS.items()}
+    if spec.vehicle == "HalfCarPassive" and spec.controller is None:
+        model = half_car.half_car_passive(**car)
+    elif (spec.vehicle == "HalfCarActive" and spec.controller == "HalfCarLimitedState" and v["T_actuator"] == 0
+          and _standard_wiring(spec, "controlled_half_car")):
+        gains = {name: spec.controller_values[name] for name in half_car.CONTROLLER_PARAMETERS}
+        model = half_car.close_loop(half_car.half_car_active(**car), gains)
+    else:
+        return None
+    if enum_name(spec.vehicle_fmu, "rear_input", v["rear_input"]) == "pade":
+        model = half_car.pade_rear_road(model, v["V"], order=v["pade_order"],
+                                        kind=enum_name(spec.vehicle_fmu, "pade_kind", v["pade_kind"]),
+                                        wheelbase=v["a"] + v["b"])
+    return model
+
+
+def _standard_wiring(spec: SystemSpec, wiring: str = "controlled_quarter_car") -> bool:
+    """Whether the controller sees the signals the closed-loop model feeds back (the standard controlled wiring)."""
+    pairs = WIRINGS[wiring] + controller_connections(spec.vehicle_fmu, spec.controller_fmu)
     return sorted((c.source, c.target) for c in spec.connections) == sorted(pairs)
 
 
@@ -250,13 +291,14 @@ def _combine(spec: SystemSpec, seeds: list[_SeedResult], scenario: Scenario) -> 
     a = scenario.analysis
     per_seed = {name: [s.values[k] for s in seeds] for k, name in enumerate(CRITERIA)}
     metrics = {}
+    batch_ms = ({name: np.concatenate([s.batch_ms[name] for s in seeds]) for name in CRITERIA}
+                if a.ci == "batch_means" else None)
     for name in CRITERIA:
         estimate = float(np.mean(per_seed[name]))
         if a.ci == "seeds":
             _, lo, hi = confidence_interval(per_seed[name], confidence=a.confidence)
         else:
-            _, lo, hi = mean_square_interval(np.concatenate([s.batch_ms[name] for s in seeds]), scale=SCALE[name],
-                                             confidence=a.confidence)
+            _, lo, hi = mean_square_interval(batch_ms[name], scale=SCALE[name], confidence=a.confidence)
         metrics[name] = Interval(estimate, float(lo), float(hi))
 
     # Spectra for the plots: the same periodograms the estimates integrate, averaged over seeds.
@@ -265,19 +307,34 @@ def _combine(spec: SystemSpec, seeds: list[_SeedResult], scenario: Scenario) -> 
     load = np.mean(np.stack([s.periodograms["DTL"] for s in seeds]), axis=0)
     spectra = {"ACC": acc * psd_weight(f, a.weighting), "DTL": load * SCALE["DTL"] ** 2}
 
-    exact = exact_spectra = None
-    model, road = linear_model(spec), road_psd(spec)
-    if model is not None and road is not None:
-        V = spec.road_values["V"]
-        values = linear.criteria(model, road, V, f_band=a.band, weighting=a.weighting)
-        exact = dict(zip(("ACC", "DTL", "SWS"), map(float, values)))
-        positive = f > 0
-        S = linear.output_psd(model, road, V, f[positive], outputs=["body_acc", "tyre_load"])
-        exact_spectra = {"ACC": np.full(f.shape, np.nan), "DTL": np.full(f.shape, np.nan)}
-        exact_spectra["ACC"][positive] = S["body_acc"] * psd_weight(f[positive], a.weighting)
-        exact_spectra["DTL"][positive] = S["tyre_load"] * SCALE["DTL"] ** 2
+    exact, exact_spectra = _exact(spec, f, a)
     return SystemResult(spec=spec, metrics=metrics, per_seed=per_seed, exact=exact, frequency=f,
-                        spectra=spectra, exact_spectra=exact_spectra, first_record=seeds[0].record)
+                        spectra=spectra, exact_spectra=exact_spectra, first_record=seeds[0].record, batch_ms=batch_ms)
+
+
+def _exact(spec: SystemSpec, f: np.ndarray, a) -> tuple[dict | None, dict | None]:
+    """Exact criteria and spectra (on the grid f) of a linear system on a generated road, else (None, None).
+    A half car's are at the end its result is about, with the rear road exactly delayed."""
+    model, road = linear_model(spec), road_psd(spec)
+    if model is None or road is None:
+        return None, None
+    V, end = spec.road_values["V"], spec.ends[0]
+    positive = f > 0
+    if end:
+        wheelbase = spec.vehicle_values["a"] + spec.vehicle_values["b"]
+        values = getattr(half_car.criteria(model, road, V, wheelbase=wheelbase, f_band=a.band,
+                                           weighting=a.weighting), end)
+        names = {"ACC": f"{end}_body_acceleration", "DTL": f"{end}_tyre_load"}
+        S = half_car.output_psd(model, road, V, f[positive], wheelbase=wheelbase, outputs=list(names.values()))
+    else:
+        values = linear.criteria(model, road, V, f_band=a.band, weighting=a.weighting)
+        names = {"ACC": "body_acc", "DTL": "tyre_load"}
+        S = linear.output_psd(model, road, V, f[positive], outputs=list(names.values()))
+    exact = dict(zip(CRITERIA, map(float, values)))
+    exact_spectra = {"ACC": np.full(f.shape, np.nan), "DTL": np.full(f.shape, np.nan)}
+    exact_spectra["ACC"][positive] = S[names["ACC"]] * psd_weight(f[positive], a.weighting)
+    exact_spectra["DTL"][positive] = S[names["DTL"]] * SCALE["DTL"] ** 2
+    return exact, exact_spectra
 
 
 # ----------------------------------------------------------------------- run
@@ -401,7 +458,11 @@ class _Pool:
             self.status(f"[{done}/{total}] {label} done")
 
 
-def _run_any_sweep(spec, scenario: Scenario, pool: _Pool, status) -> SweepResult | CurveResult:
+def _run_any_sweep(spec, scenario: Scenario, pool: _Pool, status) -> SweepResult | CurveResult | DesignTable:
+    if isinstance(spec, PreviewDesignSpec):
+        return _preview_designs(spec, scenario, status)
+    if isinstance(spec, sweeps.DesignSweepSpec):  # grid, list, contour: pool or Dask, stored point by point
+        return sweeps.run(spec, scenario, jobs=pool.jobs, status=status)
     if isinstance(spec, PassiveSweepSpec):
         return _passive_curve(spec, scenario)
     if isinstance(spec, WeightSweepSpec):
@@ -413,6 +474,18 @@ def _run_any_sweep(spec, scenario: Scenario, pool: _Pool, status) -> SweepResult
 
 
 # -------------------------------------------------------------------- sweeps
+
+def _preview_designs(spec: PreviewDesignSpec, scenario: Scenario, status) -> DesignTable:
+    if status:
+        status(f"sweep {spec.name}: chapter-7 designs, evaluated with the exact delay")
+    a, V = scenario.analysis, spec.road_values["V"]
+    try:
+        designs = preview.compare_designs(road_psd(spec), V, spec.uncorrelated, spec.correlated, spec.pade,
+                                          alpha=spec.alpha, band=a.band, weighting=a.weighting)
+    except ValueError as exc:
+        raise SimulationError(f"sweep '{spec.name}': {exc}") from None
+    return DesignTable(spec=spec, designs=designs, phase_errors=preview.phase_errors(V, spec.pade))
+
 
 #: ACC differences below this fraction count as ties. Where two laws' designs
 #: merge their curves coincide to within it; the q2 search, and the
@@ -814,6 +887,11 @@ def curves(result: StudyResult) -> dict[str, pd.DataFrame]:
     for an equal_workspace sweep of several laws), in the sweep's order."""
     out = {}
     for sweep in result.sweeps:
+        if isinstance(sweep, DesignTable):
+            continue  # separate laws, not a curve
+        if isinstance(sweep, sweeps.DesignSweepResult):
+            out.update(sweep.curve_frames())
+            continue
         if isinstance(sweep, CurveResult):
             out[sweep.spec.name] = sweep.usable
         else:
@@ -860,6 +938,19 @@ def _expected(limits) -> str:
     return f"{100 * lo:+.0f} ... {100 * hi:+.0f} %"
 
 
+def _paired_changes(claim: Comparison, result: StudyResult, names) -> dict[str, Interval]:
+    """Intervals on the changes from one system to another run on the same roads with the
+    same batches (criteria.change_interval), where both are points with batch means."""
+    if not (claim.subject.is_point and claim.reference.is_point):
+        return {}
+    by_name = {s.spec.name: s for s in result.systems}
+    s, r = by_name[claim.subject.systems[0]], by_name[claim.reference.systems[0]]
+    if s.batch_ms is None or r.batch_ms is None or s.spec.road_values != r.spec.road_values:
+        return {}
+    return {name: change_interval(s.batch_ms[name], r.batch_ms[name], result.scenario.analysis.confidence)
+            for name in names}
+
+
 def _compare(claim: Comparison, result: StudyResult) -> Finding:
     """Check a [[claims]] comparison: point against point (ACC, DTL), a curve against a
     point (its ACC at the point's DTL), anything against a curve (each point against the
@@ -884,6 +975,10 @@ def _compare(claim: Comparison, result: StudyResult) -> Finding:
         changes["DTL"] = table["DTL (kN)"] / table["reference DTL (kN)"] - 1.0
     for name, change in changes.items():
         table[f"{name} change (%)"] = 100.0 * change
+    paired = _paired_changes(claim, result, list(changes))
+    for name, interval in paired.items():
+        table[f"{name} change {result.scenario.analysis.confidence:.0%} interval (%)"] = \
+            f"{100 * interval.lo:+.2f} ... {100 * interval.hi:+.2f}"
     expected = {"ACC": claim.acc, "DTL": claim.dtl}
     equal_dtl = "" if claim.subject.is_point and claim.reference.is_point else " at equal DTL"
     held, parts = [], []
@@ -899,7 +994,11 @@ def _compare(claim: Comparison, result: StudyResult) -> Finding:
                                        f"{_dtl_range(reference.dtl.to_numpy())}")
         inside = (finite >= limits[0]) & (finite <= limits[1])
         held.append("all" if inside.all() else "some" if inside.any() else "none")
-        shown = (f"{100 * finite[0]:+.1f} %" if len(finite) == 1 else
+        if name in paired:
+            shown_interval = f" ({100 * paired[name].lo:+.1f} ... {100 * paired[name].hi:+.1f} %)"
+        else:
+            shown_interval = ""
+        shown = (f"{100 * finite[0]:+.1f} %{shown_interval}" if len(finite) == 1 else
                  f"{100 * finite.min():+.1f} ... {100 * finite.max():+.1f} % ({np.count_nonzero(inside)} of "
                  f"{len(finite)} points inside)")
         parts.append(f"{name}{equal_dtl if name == 'ACC' else ''} {shown}, expected {_expected(limits)}")

@@ -109,3 +109,23 @@ def test_batch_means_scale_and_weighting():
     assert ci_w.value == pytest.approx(np.sqrt(0.75 / 2), rel=0.01)  # W(3 Hz) = 3/4
     with pytest.raises(ValueError):
         C.batch_means(x, FS, n_batches=1)
+
+
+def test_change_interval_of_paired_batches():
+    from orchestrator.criteria import change_interval
+
+    rng = np.random.default_rng(3)
+    road = rng.chisquare(8, size=40)                  # batch mean squares of a reference system
+    exact = change_interval(0.81 * road, road)        # a subject with exactly 0.81 x the mean square
+    assert exact.value == pytest.approx(-0.1) and exact.hi - exact.lo < 1e-12
+    # with noise of its own: the interval covers the true change about 95 % of the time
+    covered = 0
+    for _ in range(400):
+        road = rng.chisquare(8, size=40)
+        subject = 0.81 * road * rng.lognormal(0.0, 0.05, size=40)
+        ci = change_interval(subject, road)
+        true = np.sqrt(0.81 * np.exp(0.05 ** 2 / 2)) - 1.0
+        covered += ci.lo <= true <= ci.hi
+    assert 0.90 <= covered / 400 <= 0.99
+    with pytest.raises(ValueError):
+        change_interval([1.0, 2.0], [1.0])

@@ -1,0 +1,111 @@
+"""Benchmarks of the sweep engine (orchestrator.sweeps), run as a script by
+`make bench` (timings are measured here, never asserted in tests):
+
+    .venv/bin/python tests/benchmarks/bench_sweeps.py [--runs 5] [--cosim-runs 3] [--points 16]
+
+- a 1000-point frequency-domain grid of the passive car (Ks x d, 40 x 25), exact,
+  against its 5 s budget; and a 1000-point equal-workspace contour (d solved at
+  each of 1000 springs);
+- a co-simulated grid of the switchable car (Karnopp, 81.92 s at 1 ms per point)
+  on the local process pool with 1 worker and with 2, in one run: medians of
+  several runs each, and the speed-up, against 1.8x.
+
+Nothing is stored (Options(store=None)); results/bench/bench_sweeps.csv gets the medians.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))  # run from anywhere without installing
+
+from orchestrator import scenario, sweeps  # noqa: E402
+
+EXACT_BUDGET_S = 5.0
+SPEEDUP_TARGET = 1.8
+
+GRID = ('sweeps.fig32.axes={ "parameters.Ks" = { from = 1000.0, to = 40000.0, points = 40 }, '
+        '"parameters.d" = { from = 0.1, to = 2.0, points = 25 } }')
+CONTOUR = 'sweeps.fig33.axes={ "parameters.Ks" = { from = 1000.0, to = 40000.0, points = 1000 } }'
+
+
+def timed(fn, runs: int) -> list[float]:
+    times = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return times
+
+
+def line(name, times, budget=None, unit="s"):
+    text = (f"{name:<58} median {statistics.median(times):7.3f} {unit}  min {min(times):7.3f}  max {max(times):7.3f}"
+            f"  (n = {len(times)})")
+    if budget is not None:
+        text += f"  under {budget:g} s: {'yes' if statistics.median(times) < budget else 'NO'}"
+    print(text, flush=True)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--runs", type=int, default=5, help="runs of each frequency-domain sweep (default 5)")
+    parser.add_argument("--cosim-runs", type=int, default=3, help="runs of the co-simulated sweep per worker count")
+    parser.add_argument("--points", type=int, default=16, help="points of the co-simulated sweep (default 16)")
+    args = parser.parse_args()
+    none = sweeps.Options(store=None)
+    rows = []
+
+    sc = scenario.load(ROOT / "scenarios" / "ch3-contour.toml", [GRID, CONTOUR])
+    grid = next(s for s in sc.sweeps if s.name == "fig32")
+    contour = next(s for s in sc.sweeps if s.name == "fig33")
+    assert len(grid.cases) == 1000 and len(contour.cases) == 1000
+    sweeps.run(grid, sc, opts=none)  # warm-up: imports, FMU descriptions
+    times = timed(lambda: sweeps.run(grid, sc, opts=none), args.runs)
+    line("1000-point exact grid, passive car (Ks x d)", times, EXACT_BUDGET_S)
+    rows.append(("exact grid 1000 points", statistics.median(times), EXACT_BUDGET_S))
+    times = timed(lambda: sweeps.run(contour, sc, opts=none), args.runs)
+    line("1000-point exact contour (d solved for SWS = 0.029 m)", times, EXACT_BUDGET_S)
+    rows.append(("exact contour 1000 points", statistics.median(times), EXACT_BUDGET_S))
+
+    ratios = [round(1.0 - 0.9 * k / (args.points // 2 - 1), 6) for k in range(args.points // 2)]
+    sw = scenario.load(ROOT / "scenarios" / "ch5-switchable.toml", [
+        f'sweeps.fig59.axes={{ "controller_parameters.soft_ratio" = {ratios}, '
+        '"controller_parameters.C_hard" = [1320.0, 2380.0] }'])
+    cosim = sw.sweeps[0]
+    print(f"co-simulated grid: {len(cosim.cases)} points of {sw.simulation.stop_time:g} s at "
+          f"{sw.simulation.step * 1e3:g} ms, {os.cpu_count()} CPUs", flush=True)
+    sweeps.run(dataclasses_replace_cases(cosim, 2), sw, jobs=1, opts=none)  # warm-up: the native core's build
+    medians = {}
+    for jobs in (1, 2):
+        times = timed(lambda: sweeps.run(cosim, sw, jobs=jobs, opts=none), args.cosim_runs)
+        line(f"co-simulated grid on {jobs} worker{'s' if jobs > 1 else ''}", times)
+        medians[jobs] = statistics.median(times)
+        rows.append((f"co-simulated grid {len(cosim.cases)} points, {jobs} workers", medians[jobs], ""))
+    speedup = medians[1] / medians[2]
+    print(f"{'speed-up, 2 workers against 1 (medians)':<58} {speedup:.2f}x  at least {SPEEDUP_TARGET:g}x: "
+          f"{'yes' if speedup >= SPEEDUP_TARGET else 'NO'}", flush=True)
+    rows.append(("speed-up 2 workers / 1", speedup, SPEEDUP_TARGET))
+
+    out = ROOT / "results" / "bench"
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "bench_sweeps.csv", "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["benchmark", "median (s, or x)", "budget"])
+        writer.writerows(rows)
+    return 0
+
+
+def dataclasses_replace_cases(spec, n):
+    import dataclasses
+    return dataclasses.replace(spec, cases=spec.cases[:n])
+
+
+if __name__ == "__main__":
+    sys.exit(main())
