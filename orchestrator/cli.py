@@ -5,6 +5,9 @@
     python -m orchestrator fig92 DIR [DIR ...] [--out FILE]
     python -m orchestrator design --law LAW --q1 Q1 --q2 Q2 [--rho R] [--V V] [--road ROAD] [--alpha A]
                                   [--mb KG] [--mw KG] [--kt N/m] [--into SCENARIO --system NAME]
+    python -m orchestrator design-half-car --q-tyre Q --q-suspension Q [--car active|semi_active]
+                                  [--road uncorrelated|pade|exact] [--pade KIND-N] [--q-body Q] [--rho R]
+                                  [--hold-front-on-rear] [--minus-spring] [--into SCENARIO --system NAME]
     python -m orchestrator identify-road MEASUREMENTS.csv --speed V [--vehicle KEY=VALUE ...] [--band LO HI]
                                   [--fit G,p[,Ct,Mb...]] [--arm-position R] [--out DIR] [--write-scenario PATH]
     python -m orchestrator identify-road --rms VALUES.toml [--vehicle KEY=VALUE ...] [--fit ...] [--out DIR]
@@ -105,6 +108,38 @@ def _parser() -> argparse.ArgumentParser:
                         help="write the StateFeedback parameters into this scenario file's system --system "
                              "(its controller_parameters line only) and check the scenario")
     design.add_argument("--system", metavar="NAME", help="the system of --into whose controller gets the gains")
+
+    half = commands.add_parser(
+        "design-half-car", help="design a chapter-7 half-car law (2x6 limited state) and print it as JSON",
+        description="Design the limited-state law of the Table 7.1 half car (eqs 7.32-7.33) on filtered white "
+                    "noise: uncorrelated front and rear roads (7.26), the rear the front through a Pade delay "
+                    "(7.34-7.47), or the exact delay (frequency domain). Prints the gains (thesis units), the "
+                    "index minimised and its gradient norm, the exact-delay index and the HalfCarLimitedState "
+                    "parameters (SI).")
+    half.add_argument("--car", choices=("active", "semi_active"), default="active",
+                      help="active (7.15-7.17) or the continuously variable damper with its springs in the "
+                           "design model (7.24-7.31); default active")
+    half.add_argument("--road", choices=("uncorrelated", "pade", "exact"), default="uncorrelated",
+                      help="design road (default uncorrelated)")
+    half.add_argument("--pade", default="thesis-4", metavar="KIND-N",
+                      help="delay approximation of --road pade: standard-1 ... standard-10 or thesis-4 (eq 7.37; "
+                           "the default)")
+    half.add_argument("--q-tyre", type=float, required=True, help="weight on front and rear tyre deflection, > 0")
+    half.add_argument("--q-suspension", type=float, required=True,
+                      help="weight on front and rear suspension deflection, > 0")
+    half.add_argument("--q-body", type=float, default=0.0,
+                      help="weight on front and rear body acceleration (--car semi_active only), >= 0")
+    half.add_argument("--rho", type=float, default=1.0, help="weight on the force demands, > 0 (default 1)")
+    half.add_argument("--V", type=float, default=20.0, help="speed in m/s (default 20): road filter and delay")
+    half.add_argument("--alpha", type=float, default=0.005, help="road filter coefficient in cycles/m")
+    half.add_argument("--hold-front-on-rear", action="store_true",
+                      help="hold the front law's gains on rear measurements at zero (as eqs 7.49, 7.51)")
+    half.add_argument("--minus-spring", action="store_true",
+                      help="the active law less the springs Ksf, Ksr (eq 7.51's note): gains for a "
+                           "semi-active car designed as active (--car active)")
+    half.add_argument("--into", type=Path, metavar="SCENARIO",
+                      help="also write the HalfCarLimitedState parameters into this scenario's system")
+    half.add_argument("--system", metavar="NAME", help="the system of --into whose controller gets the gains")
 
     export = commands.add_parser("export-ssp", help="write one system of a scenario as an SSP 1.0 archive",
                                  description="Write a scenario's system as an SSP 1.0 archive (SystemStructure.ssd, "
@@ -245,6 +280,7 @@ def _run_ssp(args) -> None:
 def _run(args) -> None:
     if args.jobs < 1:
         raise ConfigError(f"--jobs {args.jobs}: a number of worker processes >= 1 is required")
+    scheduler = _scheduler(args.scheduler)
     # Imported here so `--help` stays fast and argument errors need no FMU machinery.
     from . import report, scenario, study, sweeps
 
@@ -253,7 +289,7 @@ def _run(args) -> None:
     report.clear_previous(out)  # a run that fails must not leave an earlier result looking current
     say = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     store = args.store or out.parent / ".sweeps" / out.name  # beside the results, which report.write replaces
-    with sweeps.using(sweeps.Options(store=store, scheduler=_scheduler(args.scheduler), restart=args.restart,
+    with sweeps.using(sweeps.Options(store=store, scheduler=scheduler, restart=args.restart,
                                      progress=not args.quiet)):
         result = study.run(loaded, progress=not args.quiet, status=say, jobs=args.jobs)
     files = report.write(result, out)
@@ -322,6 +358,63 @@ def _design(args) -> None:
     print(text)
 
 
+def _design_half_car(args) -> None:
+    from . import half_car, preview
+    from .control import half_car as design
+
+    if (args.into is None) != (args.system is None):
+        raise ConfigError("--into and --system: give both (the scenario file and the system whose controller "
+                          "gets the gains) or neither")
+    for option, value, least in (("--q-tyre", args.q_tyre, 0), ("--q-suspension", args.q_suspension, 0),
+                                 ("--rho", args.rho, 0), ("--V", args.V, 0), ("--alpha", args.alpha, 0)):
+        if not (math.isfinite(value) and value > least):
+            raise ConfigError(f"{option} {value:g}: a finite number > 0 is required")
+    if not (math.isfinite(args.q_body) and args.q_body >= 0):
+        raise ConfigError(f"--q-body {args.q_body:g}: a finite number >= 0 is required")
+    if args.q_body and args.car != "semi_active":
+        raise ConfigError(f"--q-body {args.q_body:g}: body acceleration is an output of the semi-active design "
+                          "model only (--car semi_active)")
+    if args.minus_spring and args.car != "active":
+        raise ConfigError("--minus-spring: subtracts the springs from an active law (--car active); a semi-active "
+                          "design already has them")
+    try:
+        kind, order = preview.parse_approximation(args.pade)
+    except ValueError as exc:
+        raise ConfigError(f"--pade {args.pade}: {exc}") from None
+    model = design.design_model(args.car, args.road, V=args.V, alpha=args.alpha, order=order, approximation=kind)
+    weights = dict(q_tyre=args.q_tyre, q_suspension=args.q_suspension, q_body=args.q_body, rho=args.rho)
+    held = design.FRONT_ON_REAR if args.hold_front_on_rear else None
+    where = f"--car {args.car} --road {args.road} --q-tyre {args.q_tyre:g} --q-suspension {args.q_suspension:g}"
+    try:
+        if args.road == "exact":
+            result = design.exact_delay_design(model, held=design.FRONT_ON_REAR & bool(held is not None),
+                                               **weights)
+        else:
+            result = design.limited_state(model, held=held, **weights)
+    except (ValueError, ArithmeticError) as exc:
+        raise ConfigError(f"{where}: no design ({exc})") from None
+    if not result.converged:
+        raise ConfigError(f"{where}: the gradient search did not converge in {result.iterations} iterations "
+                          f"(|dJ/dK| = {result.grad_norm:.3g}); no gains written")
+    exact = design.design_model(args.car, "exact", V=args.V, alpha=args.alpha)
+    J_exact, _, _ = design.exact_delay_index(exact, result.K, q=design.weights(exact, args.q_tyre, args.q_suspension,
+                                                                              args.q_body), rho=args.rho)
+    K = half_car.active_minus_spring(result.K) if args.minus_spring else result.K
+    parameters = half_car.controller_parameters(K)
+    text = json.dumps({
+        "car": args.car, "road": args.road, "pade": args.pade if args.road == "pade" else None,
+        "q_tyre": args.q_tyre, "q_suspension": args.q_suspension, "q_body": args.q_body, "rho": args.rho,
+        "V": args.V, "alpha": args.alpha, "hold_front_on_rear": args.hold_front_on_rear,
+        "minus_spring": args.minus_spring, "K": K.tolist(), "J": result.J, "grad_norm": result.grad_norm,
+        "converged": result.converged, "iterations": result.iterations, "J_exact": J_exact,
+        "controller_parameters": parameters,
+    }, indent=2)
+    if args.into is not None:  # first, so that a failed write prints no design as if all went well
+        _controlled_system(args, "HalfCarLimitedState")
+        _write_controller(args, parameters)
+    print(text)
+
+
 def _check_design_options(args) -> None:
     if (args.into is None) != (args.system is None):
         raise ConfigError("--into and --system: give both (the scenario file and the system whose controller "
@@ -345,17 +438,8 @@ def _si(vehicle: dict) -> dict:
 
 
 def _write_into(args, vehicle: dict, parameters: dict) -> None:
-    """Put the law into the scenario's system, and check the scenario loads as edited (else undo the edit)."""
-    from . import scenario
-
-    loaded = scenario.load(args.into)  # a scenario that does not load now is not edited
-    spec = next((s for s in loaded.systems if s.name == args.system), None)
-    if spec is None:
-        names = [s.name for s in loaded.systems]
-        raise ConfigError(f"--system {args.system}: no such system in {args.into}; systems: {', '.join(names)}")
-    if spec.controller != "StateFeedback":
-        raise ConfigError(f"--system {args.system}: its controller is {spec.controller or 'none'} in {args.into}; "
-                          "the gains are StateFeedback parameters (controller = \"StateFeedback\")")
+    """Put the chapter-4 law into the scenario's system (see _write_controller)."""
+    loaded, spec = _controlled_system(args, "StateFeedback")
     # A car other than the design's is allowed (robustness studies) but said.
     design = {**_si(vehicle), "Ks": 0.0, "Cs": 0.0, "Ct": 0.0, "T_actuator": 0.0}
     differ = [f"{k} = {spec.vehicle_values[k]:g} (design {v:g})" for k, v in design.items()
@@ -363,6 +447,29 @@ def _write_into(args, vehicle: dict, parameters: dict) -> None:
     if differ:
         print(f"warning: {args.into}: system {args.system}'s car differs from the design model: "
               f"{', '.join(differ)}", file=sys.stderr)
+    _write_controller(args, parameters)
+
+
+def _controlled_system(args, controller: str):
+    """The scenario --into (which must load as it is) and its system --system, whose controller must be `controller`."""
+    from . import scenario
+
+    loaded = scenario.load(args.into)
+    spec = next((s for s in loaded.systems if s.name == args.system), None)
+    if spec is None:
+        names = [s.name for s in loaded.systems]
+        raise ConfigError(f"--system {args.system}: no such system in {args.into}; systems: {', '.join(names)}")
+    if spec.controller != controller:
+        raise ConfigError(f"--system {args.system}: its controller is {spec.controller or 'none'} in {args.into}; "
+                          f"the gains are {controller} parameters (controller = \"{controller}\")")
+    return loaded, spec
+
+
+def _write_controller(args, parameters: dict) -> None:
+    """Write the parameters into the system's controller_parameters line and check the
+    scenario loads as edited (else undo the edit)."""
+    from . import scenario
+
     before = args.into.read_bytes()
     scenario.write_controller_parameters(args.into, args.system, parameters)
     try:
@@ -370,14 +477,14 @@ def _write_into(args, vehicle: dict, parameters: dict) -> None:
     except ConfigError as exc:
         args.into.write_bytes(before)
         raise ConfigError(f"{exc} (the edit is undone)") from None
-    print(f"wrote the {args.law} law into {args.into}, system {args.system}: controller_parameters",
-          file=sys.stderr)
+    print(f"wrote the law into {args.into}, system {args.system}: controller_parameters", file=sys.stderr)
 
 
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     try:
-        {"run": _run, "design": _design, "export-ssp": _export_ssp, "run-ssp": _run_ssp,
+        {"run": _run, "design": _design, "design-half-car": _design_half_car, "export-ssp": _export_ssp,
+         "run-ssp": _run_ssp,
          "fig92": _fig92, "identify-road": _identify_road}[args.command](args)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)

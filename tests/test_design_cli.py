@@ -93,7 +93,7 @@ def test_suboptimal_equals_thompson_where_k2_is_minus_k1(capsys):
 def test_into_writes_the_si_gains_and_nothing_else(capsys, ch4):
     before = ch4.read_text().splitlines()
     status, result, err = design(capsys, "--law", "full", "--q1", 750, "--q2", 75, "--into", ch4, "--system", ACTIVE)
-    assert status == 0 and err[-1].startswith("wrote the full law into")
+    assert status == 0 and err[-1].startswith("wrote the law into")
     spec = next(s for s in scenario.load(ch4).systems if s.name == ACTIVE)
     assert spec.controller_parameters == result["state_feedback"]  # equal, not approximately
     after = ch4.read_text().splitlines()
@@ -179,3 +179,55 @@ def test_no_design_no_write(capsys, ch4):
     before = ch4.read_bytes()
     one_error_line(*design(capsys, "--law", "limited", "--q1", "1e6", "--q2", "1", "--into", ch4, "--system", ACTIVE))
     assert ch4.read_bytes() == before
+
+
+# --- design-half-car ------------------------------------------------------------
+
+CH7 = ROOT / "scenarios" / "ch7.toml"
+
+
+def half(capsys, *args):
+    try:
+        status = main(["design-half-car", *map(str, args)])
+    except SystemExit as exc:
+        status = exc.code
+    out, err = capsys.readouterr()
+    return status, (json.loads(out) if status == 0 else out), err.strip().splitlines()
+
+
+def test_half_car_design_prints_the_law_and_its_exact_delay_index(capsys):
+    status, out, _ = half(capsys, "--q-tyre", 5000, "--q-suspension", 400, "--road", "pade", "--pade", "standard-8",
+                          "--hold-front-on-rear")
+    assert status == 0 and out["converged"] and out["grad_norm"] < 1e-6
+    K = out["K"]
+    assert K[0][1] == K[0][4] == K[0][5] == 0.0          # front gains on rear measurements held
+    # an eighth-order Pade model is close to the exact delay: its index nearly equals the exact one
+    assert out["J_exact"] == pytest.approx(out["J"], rel=1e-3)
+    p = out["controller_parameters"]
+    assert p["Kr_rear_body_velocity"] == pytest.approx(1e3 * K[1][5])
+
+
+def test_half_car_design_minus_spring_and_into(capsys, tmp_path):
+    target = tmp_path / "ch7.toml"
+    shutil.copy(CH7, target)
+    status, out, err = half(capsys, "--q-tyre", 1500, "--q-suspension", 100, "--road", "exact",
+                            "--hold-front-on-rear", "--minus-spring", "--into", target, "--system", "SC-exact")
+    assert status == 0 and err[-1].startswith("wrote the law into")
+    loaded = {s.name: s for s in scenario.load(target).systems}["SC-exact"].controller_parameters
+    for key, value in out["controller_parameters"].items():
+        assert loaded[key] == pytest.approx(value, rel=1e-5, abs=1e-2)     # written as printed
+
+
+@pytest.mark.parametrize("args", [
+    ("--q-tyre", 0, "--q-suspension", 300),
+    ("--q-tyre", 4700, "--q-suspension", 300, "--q-body", 0.1),                  # active car: no body weight
+    ("--q-tyre", 4700, "--q-suspension", 300, "--road", "pade", "--pade", "thesis-2"),
+    ("--q-tyre", 4700, "--q-suspension", 300, "--car", "semi_active", "--minus-spring"),
+    ("--q-tyre", 4700, "--q-suspension", 300, "--into", CH7),                     # --into without --system
+    ("--q-tyre", 4700, "--q-suspension", 300, "--into", CH7, "--system", "SU-nope"),
+    ("--q-tyre", 4700, "--q-suspension", 300, "--car", "sideways"),
+])
+def test_half_car_design_mistakes(capsys, args):
+    before = CH7.read_bytes()
+    one_error_line(*half(capsys, *args))
+    assert CH7.read_bytes() == before
