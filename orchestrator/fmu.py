@@ -34,6 +34,7 @@ class FmuInstance:
                                modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         self.call("fmi2Instantiate", self.slave.instantiate, callbacks=self._callbacks, loggingOn=logging_on)
         self.c = self.slave.component
+        self.time = None  # the simulation time of the calls being made, for error messages
         self.can_interpolate = bool(md.coSimulation.canInterpolateInputs)
         self.output_derivative_order = int(md.coSimulation.maxOutputDerivativeOrder or 0)
 
@@ -45,12 +46,14 @@ class FmuInstance:
         return [text for status, text in self.log if status >= 2]
 
     def call(self, what: str, fn, *args, **kwargs):
-        """Call fn; on failure raise SimulationError with the FMU's last error lines."""
+        """Call fn; on failure raise SimulationError naming the call, the simulation time
+        (``self.time``, set by the master) and the FMU's last error lines."""
         try:
             return fn(*args, **kwargs)
         except Exception as exc:
             detail = "; ".join(self.error_lines()[-3:]) or str(exc)
-            raise SimulationError(f"component '{self.name}' ({self.md.modelName}): {what} failed: {detail}") from None
+            at = "" if self.time is None else f" at t = {self.time:.9g} s"
+            raise SimulationError(f"component '{self.name}' ({self.md.modelName}): {what}{at} failed: {detail}") from None
 
     def set_values(self, values: dict) -> None:
         """Set variables by name, each with the fmi2Set function of its type."""

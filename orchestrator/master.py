@@ -232,6 +232,7 @@ def simulate(system: System, stop_time: float, step: float, record: list[str], s
         plan = _plan(system, instances, order)
         for comp in system.components:
             inst = instances[comp.name]
+            inst.time = start_time
             inst.call("fmi2SetupExperiment", inst.slave.setupExperiment, startTime=start_time, stopTime=stop_time)
             inst.set_values(comp.parameters)
         for inst in instances.values():
@@ -293,6 +294,8 @@ class _Run:
         try:
             for k in range(self.n_steps + 1):
                 t = self.t0 + k * self.h
+                for inst in self.instances.values():
+                    inst.time = t
                 _propagate(self.plan, self.mode, self.derivatives)
                 if k >= self.first:
                     row = data[k - self.first]
@@ -302,7 +305,7 @@ class _Run:
                 if k == self.n_steps:
                     break
                 for inst in self.instances.values():
-                    inst.call(f"fmi2DoStep at t = {t:.9g} s", inst.slave.fmi2DoStep, inst.c, t, self.h, 1)
+                    inst.call("fmi2DoStep", inst.slave.fmi2DoStep, inst.c, t, self.h, 1)
                 if bar is not None and k % 1000 == 999:
                     bar.update(1000)
         finally:
