@@ -374,6 +374,8 @@ def _design_half_car(args) -> None:
     if args.q_body and args.car != "semi_active":
         raise ConfigError(f"--q-body {args.q_body:g}: body acceleration is an output of the semi-active design "
                           "model only (--car semi_active)")
+    if args.into is not None:  # a scenario or system that cannot take the law is said before designing
+        _controlled_system(args, "HalfCarLimitedState")
     if args.minus_spring and args.car != "active":
         raise ConfigError("--minus-spring: subtracts the springs from an active law (--car active); a semi-active "
                           "design already has them")
@@ -410,7 +412,6 @@ def _design_half_car(args) -> None:
         "controller_parameters": parameters,
     }, indent=2)
     if args.into is not None:  # first, so that a failed write prints no design as if all went well
-        _controlled_system(args, "HalfCarLimitedState")
         _write_controller(args, parameters)
     print(text)
 
