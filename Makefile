@@ -54,6 +54,7 @@ scenario: fmus
 
 bench: fmus
 	$(PY) tests/benchmarks/bench_design.py
+	$(PY) tests/benchmarks/bench_half_car_design.py
 	$(PY) tests/benchmarks/bench_stepping.py
 	$(PY) tests/benchmarks/bench_sweeps.py
 
