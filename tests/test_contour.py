@@ -124,11 +124,10 @@ def test_ch6_valves_loads_and_solves_a_contour_point_by_cosimulation():
     assert [s.curve_names for s in sc.sweeps][0] == ("T_valve=0", "T_valve=0.005", "T_valve=0.01", "T_valve=0.015")
     assert {c.subject.sweep for c in sc.claims} == {"fig67", "fig611", "fig612"}
     spec = sc.sweeps[0]
-    one = dataclasses.replace(spec, axes={"weights.q1": (562.341325190349,), "parameters.T_valve": (0.01,)},
-                              cases=[{"weights.q1": 562.341325190349, "parameters.T_valve": 0.01}], claims=[])
+    one = dataclasses.replace(spec, axes={"weights.q1": (300.0,), "parameters.T_valve": (0.005,)},
+                              cases=[{"weights.q1": 300.0, "parameters.T_valve": 0.005}], claims=[])
     result = sweeps.run(one, sc, jobs=1)
     row = result.points.iloc[0]
-    assert row["status"] == "done" and row["evaluated"] == "co-simulated", row["reason"]
-    if row["reason"] == "":
-        assert row["sws"] == pytest.approx(0.029, rel=contour.COSIM_SWS_RTOL)
-        assert row["weights.q2"] > 0 and row["evaluations"] >= 3
+    assert row["status"] == "done" and row["evaluated"] == "co-simulated" and row["reason"] == "", row["reason"]
+    assert row["sws"] == pytest.approx(0.029, rel=contour.COSIM_SWS_RTOL)
+    assert 10 < row["weights.q2"] < 1e4 and row["evaluations"] >= 4

@@ -226,21 +226,19 @@ def test_dask_local_cluster_gives_the_process_pool_results(tmp_path):
 
 # -------------------------------------------------------------------- CLI
 
-def cli(*args) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)], cwd=ROOT, capture_output=True,
-                          text=True, timeout=120)
+def test_cli_scheduler_mistakes_are_one_line(tmp_path, capsys):
+    from orchestrator import cli
 
-
-def test_cli_scheduler_mistakes_are_one_line(tmp_path):
     path = write(tmp_path, SWITCHABLE_GRID.format(ratios="[1.0]"))
     for address in ("127.0.0.1:8786", "http://host:80", "tcp://"):
-        done = cli("run", path, "--out", tmp_path / "out", "--scheduler", address)
-        assert done.returncode == 2, done.stderr
-        assert done.stderr.count("\n") == 1 and "--scheduler" in done.stderr and "tcp://127.0.0.1:8786" in done.stderr
+        assert cli.main(["run", str(path), "--out", str(tmp_path / "out"), "--scheduler", address]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "--scheduler" in err and "tcp://127.0.0.1:8786" in err, err
     bad = write(tmp_path, '\n[[sweeps]]\nname = "g"\nkind = "grid"\nsystem = "passive"\n'
                           'axes = { "parameters.Ks" = [0.5e9] }\n', name="bad.toml")
-    done = cli("run", bad, "--out", tmp_path / "out2")
-    assert done.returncode == 2 and done.stderr.count("\n") == 1 and "sweeps[0].axes.parameters.Ks" in done.stderr
+    assert cli.main(["run", str(bad), "--out", str(tmp_path / "out2")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "sweeps[0].axes.parameters.Ks" in err, err
 
 
 def test_study_run_dispatches_grid_sweeps(tmp_path):

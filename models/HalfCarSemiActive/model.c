@@ -18,15 +18,6 @@ typedef char valve_memories_in_order[(D_front_pending == D_front_accepted + VALV
                                       D_rear_pending == D_rear_accepted + VALVE_PENDING &&
                                       D_rear_pending_since == D_rear_accepted + VALVE_PENDING_SINCE) ? 1 : -1];
 
-static ValveSettings valve_settings(const FmuInstance *m) {
-    ValveSettings v;
-    v.C_min = m->r[R_C_min];
-    v.C_max = m->r[R_C_max];
-    v.T_threshold = m->r[R_T_threshold];
-    v.T_valve = m->r[R_T_valve];
-    return v;
-}
-
 /* Both valves' memories after seeing the demands at time t: `from` -> `to` (may be the same array). */
 static void valves_update(const FmuInstance *m, double t, const double *from, double *to) {
     ValveSettings v = valve_settings(m);

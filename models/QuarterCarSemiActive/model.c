@@ -17,15 +17,6 @@
 typedef char valve_memory_in_order[(D_pending == D_accepted + VALVE_PENDING &&
                                     D_pending_since == D_accepted + VALVE_PENDING_SINCE) ? 1 : -1];
 
-static ValveSettings valve_settings(const FmuInstance *m) {
-    ValveSettings v;
-    v.C_min = m->r[R_C_min];
-    v.C_max = m->r[R_C_max];
-    v.T_threshold = m->r[R_T_threshold];
-    v.T_valve = m->r[R_T_valve];
-    return v;
-}
-
 /* The valve's memory (discrete states accepted, pending, pending_since) after seeing the demand at t. */
 static void valve_memory_update(const FmuInstance *m, double t, const double *from, double *to) {
     ValveSettings v = valve_settings(m);

@@ -25,6 +25,17 @@ typedef struct {
     double C_min, C_max, T_threshold, T_valve;
 } ValveSettings;
 
+/* The settings from the model's parameters, which every valved model declares
+   under these names (C_min, C_max, T_threshold, T_valve; include after variables.h). */
+VALVE_API ValveSettings valve_settings(const FmuInstance *m) {
+    ValveSettings v;
+    v.C_min = m->r[R_C_min];
+    v.C_max = m->r[R_C_max];
+    v.T_threshold = m->r[R_T_threshold];
+    v.T_valve = m->r[R_T_valve];
+    return v;
+}
+
 VALVE_API double valve_clamp(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
 
 /* The valve's memory after seeing `demand` at time t: `from` -> `to` (may be

@@ -8,7 +8,8 @@
   each of 1000 springs);
 - a co-simulated grid of the switchable car (Karnopp, 81.92 s at 1 ms per point)
   on the local process pool with 1 worker and with 2, in one run: medians of
-  several runs each, and the speed-up, against 1.8x.
+  several runs each, and the speed-up, against 1.8x; beside it, as a control, the
+  machine's own scaling (a fixed busy loop in 2 processes at once against 1).
 
 Nothing is stored (Options(store=None)); results/bench/bench_sweeps.csv gets the medians.
 """
@@ -57,7 +58,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--runs", type=int, default=5, help="runs of each frequency-domain sweep (default 5)")
     parser.add_argument("--cosim-runs", type=int, default=3, help="runs of the co-simulated sweep per worker count")
-    parser.add_argument("--points", type=int, default=16, help="points of the co-simulated sweep (default 16)")
+    parser.add_argument("--points", type=int, default=24, help="points of the co-simulated sweep (default 24)")
     args = parser.parse_args()
     none = sweeps.Options(store=None)
     rows = []
@@ -92,6 +93,11 @@ def main() -> int:
     print(f"{'speed-up, 2 workers against 1 (medians)':<58} {speedup:.2f}x  at least {SPEEDUP_TARGET:g}x: "
           f"{'yes' if speedup >= SPEEDUP_TARGET else 'NO'}", flush=True)
     rows.append(("speed-up 2 workers / 1", speedup, SPEEDUP_TARGET))
+    # The machine's own ceiling: the same fixed busy loop in 1 process, then in 2 at once.
+    control = _machine_scaling()
+    print(f"{'control: a busy loop in 2 processes against 1 (machine)':<58} {control:.2f}x  (the most any pool "
+          "can get here)", flush=True)
+    rows.append(("control: machine scaling, 2 processes / 1", control, ""))
 
     out = ROOT / "results" / "bench"
     out.mkdir(parents=True, exist_ok=True)
@@ -100,6 +106,30 @@ def main() -> int:
         writer.writerow(["benchmark", "median (s, or x)", "budget"])
         writer.writerows(rows)
     return 0
+
+
+def _busy(n: int) -> float:
+    start = time.perf_counter()
+    total = 0
+    for i in range(n):
+        total += i * i
+    return time.perf_counter() - start
+
+
+def _machine_scaling(n: int = 10_000_000, runs: int = 3) -> float:
+    """Throughput of 2 processes running a fixed pure-Python loop at once, against 1 (2.0 on two free cores)."""
+    from concurrent.futures import ProcessPoolExecutor
+    with ProcessPoolExecutor(2) as pool:
+        list(pool.map(_busy, [1000, 1000]))
+        one = statistics.median(_timed_wall(lambda: pool.submit(_busy, n).result()) for _ in range(runs))
+        two = statistics.median(_timed_wall(lambda: list(pool.map(_busy, [n, n]))) for _ in range(runs))
+    return 2 * one / two
+
+
+def _timed_wall(fn) -> float:
+    start = time.perf_counter()
+    fn()
+    return time.perf_counter() - start
 
 
 def dataclasses_replace_cases(spec, n):
