@@ -93,6 +93,13 @@ def main() -> int:
     print(f"{'speed-up, 2 workers against 1 (medians)':<58} {speedup:.2f}x  at least {SPEEDUP_TARGET:g}x: "
           f"{'yes' if speedup >= SPEEDUP_TARGET else 'NO'}", flush=True)
     rows.append(("speed-up 2 workers / 1", speedup, SPEEDUP_TARGET))
+    # The same points split in two halves run in two independent processes at once (no pool):
+    # the ceiling of this workload on this machine, whatever the scheduler.
+    halves = [dataclasses_replace_cases(cosim, len(cosim.cases) // 2, start) for start in (0, len(cosim.cases) // 2)]
+    split = statistics.median(_timed_wall(lambda: _in_two_processes(halves, sw)) for _ in range(args.cosim_runs))
+    print(f"{'control: the two halves in two independent processes':<58} {medians[1] / split:.2f}x  (this "
+          "workload's ceiling here)", flush=True)
+    rows.append(("control: the same points in two independent processes / 1 worker", medians[1] / split, ""))
     # The machine's own ceiling: the same fixed busy loop in 1 process, then in 2 at once.
     control = _machine_scaling()
     print(f"{'control: a busy loop in 2 processes against 1 (machine)':<58} {control:.2f}x  (the most any pool "
@@ -132,9 +139,24 @@ def _timed_wall(fn) -> float:
     return time.perf_counter() - start
 
 
-def dataclasses_replace_cases(spec, n):
+def dataclasses_replace_cases(spec, n, start=0):
     import dataclasses
-    return dataclasses.replace(spec, cases=spec.cases[:n])
+    return dataclasses.replace(spec, cases=spec.cases[start:start + n])
+
+
+def _run_serially(spec, sw):
+    sweeps.run(spec, sw, jobs=1, opts=sweeps.Options(store=None))
+
+
+def _in_two_processes(specs, sw) -> None:
+    """Each spec's points in a process of its own, both at once (forked, so nothing is re-imported)."""
+    import multiprocessing
+    processes = [multiprocessing.get_context("fork").Process(target=_run_serially, args=(spec, sw)) for spec in specs]
+    for process in processes:
+        process.start()
+    for process in processes:
+        process.join()
+        assert process.exitcode == 0
 
 
 if __name__ == "__main__":
