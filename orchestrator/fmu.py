@@ -26,6 +26,7 @@ class FmuInstance:
         self.md = md
         self.variables = {v.name: v for v in md.modelVariables}
         self.log: list[tuple[int, str]] = []
+        self.time = None  # the simulation time of the calls being made, for error messages
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self._on_log)
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
@@ -34,7 +35,6 @@ class FmuInstance:
                                modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         self.call("fmi2Instantiate", self.slave.instantiate, callbacks=self._callbacks, loggingOn=logging_on)
         self.c = self.slave.component
-        self.time = None  # the simulation time of the calls being made, for error messages
         self.can_interpolate = bool(md.coSimulation.canInterpolateInputs)
         self.output_derivative_order = int(md.coSimulation.maxOutputDerivativeOrder or 0)
 
