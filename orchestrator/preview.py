@@ -28,8 +28,8 @@ from . import half_car, pade
 from .control import half_car as design
 from .scenario import thesis_tables
 
-__all__ = ["APPROXIMATIONS", "WHEELBASE", "parse_approximation", "compare_designs", "gain_columns", "phase_errors",
-           "plot_phase_errors"]
+__all__ = ["APPROXIMATIONS", "WHEELBASE", "CURVE_LAWS", "parse_approximation", "compare_designs", "gain_columns",
+           "phase_errors", "plot_phase_errors", "equal_workspace_point"]
 
 #: Table 7.1's wheelbase a + b, m: the design models' (delay (a + b) / V).
 WHEELBASE = design.VEHICLE["a"] + design.VEHICLE["b"]
@@ -140,3 +140,61 @@ def plot_phase_errors(path, V, approximations) -> None:
     """``pade.plot_phase_error`` of the named approximations into a file."""
     pade.plot_phase_error(path, V=V, wheelbase=WHEELBASE,
                           approximations=[parse_approximation(a) for a in approximations])
+
+
+# --- Fig 7.2: the active laws at equal rear working space --------------------------------
+
+#: The laws of Fig 7.2's active curves: uncorrelated; correlated as the thesis designed them
+#: (on its Pade set, front gains on rear measurements held at zero); correlated against the
+#: exact delay (likewise held).
+CURVE_LAWS = ("uncorrelated", "pade-thesis", "exact")
+
+#: q_suspension is searched over 10^0 .. 10^SEARCH_DECADES (thesis units).
+SEARCH_DECADES = 4.5
+
+
+def _curve_law(law: str, q_tyre: float, q_suspension: float, V: float, alpha: float):
+    if law == "uncorrelated":
+        model = design.design_model("active", "uncorrelated", V=V, alpha=alpha)
+        return design.limited_state(model, q_tyre=q_tyre, q_suspension=q_suspension)
+    if law == "pade-thesis":
+        model = design.design_model("active", "pade", V=V, alpha=alpha, order=4, approximation="thesis")
+        return design.limited_state(model, q_tyre=q_tyre, q_suspension=q_suspension, held=design.FRONT_ON_REAR)
+    if law == "exact":
+        return design.exact_delay_design(q_tyre=q_tyre, q_suspension=q_suspension, V=V, alpha=alpha)
+    raise ValueError(f"unknown law {law!r}; use one of {', '.join(CURVE_LAWS)}")
+
+
+def equal_workspace_point(law: str, q_tyre: float, sws: float, road, V: float, alpha: float = 0.005,
+                          band=(0.15, 15.0), weighting="table2.2") -> dict:
+    """The law designed at q_tyre with q_suspension solved so that the exact-delay rear SWS is
+    `sws` (Brent on log q_suspension); its rear and front criteria. A point with no root in
+    the search range, or whose design does not converge, says why in ``reason``."""
+    from scipy import optimize
+
+    def evaluate(log_q):
+        d = _curve_law(law, q_tyre, 10.0 ** log_q, V, alpha)
+        return d, design.evaluate(d.K, road, V=V, alpha=alpha, f_band=band, weighting=weighting)
+
+    row = {"law": law, "q_tyre": q_tyre, "q_suspension": np.nan, "acc": np.nan, "dtl": np.nan, "sws": np.nan,
+           "front_ACC": np.nan, "front_DTL": np.nan, "front_SWS": np.nan, "converged": False, "reason": ""}
+    gap = {}
+
+    def miss(log_q):
+        if log_q not in gap:
+            gap[log_q] = evaluate(log_q)[1].rear.sws - sws
+        return gap[log_q]
+
+    try:
+        if miss(0.0) * miss(SEARCH_DECADES) > 0:
+            row["reason"] = f"no q_suspension in 1 .. 10^{SEARCH_DECADES:g} gives rear SWS = {sws:g} m"
+            return row
+        log_q = optimize.brentq(miss, 0.0, SEARCH_DECADES, xtol=1e-4)
+        d, ev = evaluate(log_q)
+    except (ValueError, ArithmeticError) as exc:  # a design with no stabilising start, or a failed search
+        row["reason"] = f"design failed: {exc}"
+        return row
+    row.update({"q_suspension": 10.0 ** log_q, "acc": ev.rear.acc, "dtl": ev.rear.dtl, "sws": ev.rear.sws,
+                "front_ACC": ev.front.acc, "front_DTL": ev.front.dtl, "front_SWS": ev.front.sws,
+                "converged": bool(d.converged), "reason": "" if d.converged else "design did not converge"})
+    return row

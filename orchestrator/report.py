@@ -109,6 +109,10 @@ def _write_all(result: StudyResult, folder: Path) -> list[str]:
             sweep.phase_errors.to_csv(folder / f"{name}_phase.csv", index=False, float_format="%.6g")
             preview.plot_phase_errors(folder / f"{name}_phase.png", sweep.spec.road_values["V"], sweep.spec.pade)
             files += [f"{name}.csv", f"{name}_phase.csv", f"{name}_phase.png"]
+            if sweep.curves is not None:
+                sweep.curves.to_csv(folder / f"{name}_curves.csv", index=False, float_format="%.9g")
+                _plot_fig72(sweep, metrics, folder / f"{name}_fig72.png")
+                files += [f"{name}_curves.csv", f"{name}_fig72.png"]
             continue
         if isinstance(sweep, DesignSweepResult):  # grid, list, contour (orchestrator.sweep_report)
             files += sweep_report.write(sweep, folder)
@@ -347,6 +351,19 @@ def plot_acc_dtl(ax, points: pd.DataFrame, curves: pd.DataFrame) -> None:
     ax.legend(fontsize=7)
 
 
+def _plot_fig72(sweep: DesignTable, metrics: pd.DataFrame, path: Path) -> None:
+    """Fig 7.2: the active laws' curves at equal rear SWS, and every system's rear point (its own SWS)."""
+    frames = [pd.DataFrame({"curve": law, "acc": frame["acc"], "dtl": frame["dtl"]})
+              for law, frame in sweep.usable.items() if len(frame)]
+    curves = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=["curve", "acc", "dtl"])
+    fig, ax = plt.subplots(figsize=(7.5, 5.5), constrained_layout=True)
+    plot_acc_dtl(ax, metrics[metrics["system"].str.endswith("-rear")], curves)
+    ax.set_title(f"rear of the vehicle: active laws at rear SWS = {sweep.spec.sws:g} m (exact delay); "
+                 "systems co-simulated at their own SWS", fontsize=9)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def fig92(folders: list[Path], out: Path) -> Path:
     """Fig 9.2: the ACC-DTL chart of each results folder (its metrics.csv and,
     if it has one, curves.csv) side by side, written to `out` (PNG) whole or not at all."""
@@ -561,6 +578,17 @@ def _design_markdown(sweep: DesignTable) -> list[str]:
         *_table(sweep.phase_errors.drop(columns=["kind", "order"])), "",
         f"![{name}_phase]({name}_phase.png)",
     ]
+    if sweep.curves is not None:
+        c = sweep.curves
+        lines += ["", f"Fig 7.2's active curves: each law designed at q_tyre from {spec.q_tyre[0]:g} to "
+                      f"{spec.q_tyre[1]:g} with q_suspension solved so that the rear SWS (exact delay) is "
+                      f"{spec.sws:g} m; `uncorrelated` as K_AU, `pade-thesis` as K_AC (the thesis's Pade set, front "
+                      "gains on rear measurements held at zero), `exact` against the exact-delay index "
+                      f"(`{name}_curves.csv`).", "",
+                  *_table(c[["law", "q_tyre", "q_suspension", "acc", "dtl", "sws", "front_ACC", "front_DTL",
+                             "front_SWS", "reason"]].rename(columns={"acc": "rear_ACC", "dtl": "rear_DTL",
+                                                                     "sws": "rear_SWS"})),
+                  "", f"![{name}_fig72]({name}_fig72.png)"]
     return lines
 
 

@@ -107,7 +107,8 @@ SWEEP_KEYS = {
     "equal_workspace": ("name", "kind", "laws", "sws", "q1", "points", "alpha", "claims"),
     "passive_workspace": ("name", "kind", "system", "ks", "points", "sws"),
     "weights": ("name", "kind", "system", "design", "q1", "q2", "q3", "rho", "points", "sws", "alpha"),
-    "preview_designs": ("name", "kind", "uncorrelated", "correlated", "pade", "alpha"),
+    "preview_designs": ("name", "kind", "uncorrelated", "correlated", "pade", "alpha", "sws", "q_tyre", "points",
+                        "curves"),
     # design studies at scale (orchestrator.sweeps): any parameter of a system, on a pool or Dask, stored point by point
     "grid": ("name", "kind", "system", "axes", "curve", "design", "weights", "alpha", "sws_limit", "claims"),
     "list": ("name", "kind", "system", "cases", "design", "weights", "alpha", "claims"),
@@ -339,6 +340,15 @@ class PreviewDesignSpec:
     alpha: float                        # cycles/m, filtered white-noise design road
     road_fmu: Path
     road_values: dict
+    sws: float | None = None            # m: Fig 7.2's curves at this rear working space (None: no curves)
+    q_tyre: tuple[float, float] = (1000.0, 20000.0)   # their tyre weights, log-spaced over `points`
+    points: int = 6
+    curves: tuple[str, ...] = ()        # preview.CURVE_LAWS drawn
+
+    @property
+    def laws(self) -> tuple[str, ...]:
+        """The curves a claim can name (sweep.law)."""
+        return self.curves if self.sws is not None else ()
 
 
 @dataclass(frozen=True)
@@ -946,7 +956,7 @@ def _sweep(ctx, raw, k, names, fmu_dir, road_fmu, road, systems):
 
 
 def _preview_designs(ctx, raw, path, name, road_fmu, road) -> PreviewDesignSpec:
-    from .preview import APPROXIMATIONS  # noqa: PLC0415 (preview imports this module)
+    from .preview import APPROXIMATIONS, CURVE_LAWS  # noqa: PLC0415 (preview imports this module)
 
     def weights(key, default):
         value = raw.get(key, list(default))
@@ -966,9 +976,24 @@ def _preview_designs(ctx, raw, path, name, road_fmu, road) -> PreviewDesignSpec:
     if enum_name(road_fmu, "source", road_values["source"]) in ("file", "step"):
         raise ctx.error("road.source", enum_name(road_fmu, "source", road_values["source"]),
                         f"{path} evaluates the laws on a road spectrum: single_slope, two_slope or iso8608")
+    curve_keys = [key for key in ("q_tyre", "points", "curves") if key in raw]
+    if "sws" not in raw and curve_keys:
+        raise ctx.error(f"{path}.{curve_keys[0]}", raw[curve_keys[0]], "goes with sws (the rear working space of "
+                                                                        "the curves)")
+    sws, q_tyre, points, curves = None, (1000.0, 20000.0), 6, ()
+    if "sws" in raw:
+        sws = _positive(ctx, raw["sws"], f"{path}.sws", "a working space in m")
+        q_tyre = _range(ctx, raw.get("q_tyre", list(q_tyre)), f"{path}.q_tyre", "tyre-deflection weights, rho = 1")
+        points = _points(ctx, raw, path, points)
+        curves = raw.get("curves", list(CURVE_LAWS))
+        if not isinstance(curves, list) or not curves or len(set(curves)) != len(curves):
+            raise ctx.error(f"{path}.curves", curves, f"a non-empty array of distinct laws ({', '.join(CURVE_LAWS)})")
+        for j, law in enumerate(curves):
+            _choice(ctx, law, f"{path}.curves[{j}]", CURVE_LAWS)
     return PreviewDesignSpec(name=name, kind="preview_designs", uncorrelated=weights("uncorrelated", (4700, 300)),
                              correlated=weights("correlated", (5000, 400)), pade=tuple(approximations), alpha=alpha,
-                             road_fmu=road_fmu, road_values=road_values)
+                             road_fmu=road_fmu, road_values=road_values, sws=sws, q_tyre=q_tyre, points=points,
+                             curves=tuple(curves))
 
 
 def _base_system(ctx, raw, path, systems, what) -> SystemSpec:
@@ -1372,7 +1397,7 @@ def _target(ctx, value, path, systems, sweeps) -> Target:
     if sweep_name not in by_name:
         raise ctx.error(path, value, f"no system or sweep of that name{did_you_mean(value, names + list(by_name))}; "
                                      f"systems: {', '.join(names)}; sweeps: {', '.join(by_name) or 'none'}")
-    laws = by_name[sweep_name].laws if isinstance(by_name[sweep_name], SweepSpec) else ()
+    laws = by_name[sweep_name].laws if isinstance(by_name[sweep_name], (SweepSpec, PreviewDesignSpec)) else ()
     if isinstance(by_name[sweep_name], DesignSweepSpec):  # a grid, list or contour: its curves by name
         laws = by_name[sweep_name].curve_names
     if curve and curve not in laws:

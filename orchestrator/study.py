@@ -145,6 +145,16 @@ class DesignTable:
     spec: PreviewDesignSpec
     designs: pd.DataFrame
     phase_errors: pd.DataFrame
+    curves: pd.DataFrame | None = None  # Fig 7.2: one row per (law, q_tyre) at the spec's rear SWS
+
+    @property
+    def usable(self) -> dict[str, pd.DataFrame]:
+        """Each law's curve: its points with a design, in q_tyre order (acc, dtl, sws at the rear)."""
+        if self.curves is None:
+            return {}
+        good = self.curves[self.curves["reason"] == ""]
+        return {law: good[good["law"] == law].sort_values("q_tyre").reset_index(drop=True)
+                for law in self.spec.curves}
 
 
 @dataclass
@@ -460,7 +470,7 @@ class _Pool:
 
 def _run_any_sweep(spec, scenario: Scenario, pool: _Pool, status) -> SweepResult | CurveResult | DesignTable:
     if isinstance(spec, PreviewDesignSpec):
-        return _preview_designs(spec, scenario, status)
+        return _preview_designs(spec, scenario, pool, status)
     if isinstance(spec, sweeps.DesignSweepSpec):  # grid, list, contour: pool or Dask, stored point by point
         return sweeps.run(spec, scenario, jobs=pool.jobs, status=status)
     if isinstance(spec, PassiveSweepSpec):
@@ -475,16 +485,23 @@ def _run_any_sweep(spec, scenario: Scenario, pool: _Pool, status) -> SweepResult
 
 # -------------------------------------------------------------------- sweeps
 
-def _preview_designs(spec: PreviewDesignSpec, scenario: Scenario, status) -> DesignTable:
+def _preview_designs(spec: PreviewDesignSpec, scenario: Scenario, pool, status) -> DesignTable:
     if status:
         status(f"sweep {spec.name}: chapter-7 designs, evaluated with the exact delay")
-    a, V = scenario.analysis, spec.road_values["V"]
+    a, V, road = scenario.analysis, spec.road_values["V"], road_psd(spec)
     try:
-        designs = preview.compare_designs(road_psd(spec), V, spec.uncorrelated, spec.correlated, spec.pade,
+        designs = preview.compare_designs(road, V, spec.uncorrelated, spec.correlated, spec.pade,
                                           alpha=spec.alpha, band=a.band, weighting=a.weighting)
     except ValueError as exc:
         raise SimulationError(f"sweep '{spec.name}': {exc}") from None
-    return DesignTable(spec=spec, designs=designs, phase_errors=preview.phase_errors(V, spec.pade))
+    curves = None
+    if spec.sws is not None:
+        tasks = [(law, float(q), spec.sws, road, V, spec.alpha, a.band, a.weighting)
+                 for law in spec.curves for q in np.geomspace(*spec.q_tyre, spec.points)]
+        rows = pool.map(preview.equal_workspace_point, tasks,
+                        [f"sweep {spec.name}: {t[0]} at q_tyre = {t[1]:.4g}" for t in tasks])
+        curves = pd.DataFrame(rows)
+    return DesignTable(spec=spec, designs=designs, phase_errors=preview.phase_errors(V, spec.pade), curves=curves)
 
 
 #: ACC differences below this fraction count as ties. Where two laws' designs
@@ -888,7 +905,8 @@ def curves(result: StudyResult) -> dict[str, pd.DataFrame]:
     out = {}
     for sweep in result.sweeps:
         if isinstance(sweep, DesignTable):
-            continue  # separate laws, not a curve
+            out.update({f"{sweep.spec.name}.{law}": frame for law, frame in sweep.usable.items()})
+            continue
         if isinstance(sweep, sweeps.DesignSweepResult):
             out.update(sweep.curve_frames())
             continue

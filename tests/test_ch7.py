@@ -96,3 +96,15 @@ def test_step_response_shows_the_correlated_law_acting_before_the_rear_wheel_mee
     # before the front wheel meets the step nothing moves
     t = ac.record["time"].to_numpy()
     assert np.all(ac.record.loc[t < 0, "car.rear_suspension_deflection"].abs() < 1e-12)
+
+
+def test_equal_workspace_curves_meet_their_target_sws():
+    """Fig 7.2's curve machinery on two cheap points: each point's rear SWS is the target."""
+    loaded = scenario.load(CH7, ["sweeps[0].points=2", "sweeps[0].pade=[\"standard-4\"]"])
+    loaded.sweeps[0].curves = ("uncorrelated",)
+    sweep = loaded.sweeps[0]
+    result = study._preview_designs(sweep, loaded, study._Pool(1, None), None)
+    curve = result.usable["uncorrelated"]
+    assert len(curve) == 2 and np.allclose(curve["sws"], sweep.sws, rtol=1e-3)
+    # more weight on the tyre: less tyre load, more body acceleration, at the same working space
+    assert curve["dtl"].iloc[1] < curve["dtl"].iloc[0] and curve["acc"].iloc[1] > curve["acc"].iloc[0]
