@@ -469,10 +469,10 @@ def _controlled_system(args, controller: str):
 def _write_controller(args, parameters: dict) -> None:
     """Write the parameters into the system's controller_parameters line and check the
     scenario loads as edited (else undo the edit)."""
-    from . import scenario
+    from . import scenario, scenario_edit
 
     before = args.into.read_bytes()
-    scenario.write_controller_parameters(args.into, args.system, parameters)
+    scenario_edit.write_controller_parameters(args.into, args.system, parameters)
     try:
         scenario.load(args.into)
     except ConfigError as exc:

@@ -636,7 +636,7 @@ def read_rms(path, vehicle_pairs=(), arm_position=None, n_co=None) -> RmsData:
         thesis = dict(thesis)
         for key in ("G", "p"):
             if key in thesis:
-                thesis[key] = number(thesis[key], f"{where}.thesis.{key}", f"a number > 0")
+                thesis[key] = number(thesis[key], f"{where}.thesis.{key}", "a number > 0")
         runs_raw = entry.get("runs")
         if not isinstance(runs_raw, list) or not runs_raw:
             raise fail(f"{where}.runs", runs_raw, "at least one [[roads.runs]] table is required")
@@ -753,7 +753,7 @@ def scenario_text(title: str, notes: list, systems: list, road: dict) -> str:
     """A scenario (orchestrator.scenario's format) running each (name, car, road) system:
     Table 3.2's analysis, one road period of 163.84 s after 10 s, three seeds."""
     lines = ["# Written by `python -m orchestrator identify-road`: the identified road as a scenario.",
-             f"#   python -m orchestrator run THIS_FILE", "",
+             "#   python -m orchestrator run THIS_FILE", "",
              f"title = {_toml_value(title)}", "notes = ["]
     lines += [f"  {_toml_value(n)}," for n in notes]
     lines += ["]", "", "[road]"]
@@ -998,7 +998,7 @@ def write_rms_results(result: RmsFit, out: Path) -> list[str]:
                  f"- source: {data.source}",
                  f"- rms values over {data.band[0]:g}-{data.band[1]:g} Hz; arm sensor {data.arm_position:.4g} of "
                  f"the way from body to wheel; road S(n) = G n^-p flat below n_co = {data.n_co:g} cycles/m",
-                 f"- car: " + ", ".join(f"{k} = {v:g} {VEHICLE_UNITS[k]}" for k, v in data.vehicle.items())
+                 "- car: " + ", ".join(f"{k} = {v:g} {VEHICLE_UNITS[k]}" for k, v in data.vehicle.items())
                  + " (each run's own values below)",
                  f"- fitted per road: {', '.join(result.fit)}; least squares on ln rms; {result.confidence:.0%} "
                  "intervals from s^2 (J^T J)^-1 with t on (values - parameters) dof",

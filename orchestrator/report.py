@@ -565,7 +565,7 @@ def _design_markdown(sweep: DesignTable) -> list[str]:
         f"{spec.correlated[0]:g} / {spec.correlated[1]:g}, front gains on rear measurements held at zero; rho = 1.",
         "- J_model: the index each law minimises, on the model it was designed on (a printed matrix: that "
         "model's index at its gains, and the gradient over the gains its search was free to change). J_exact: "
-        f"the same index with the rear road exactly delayed, at the correlated weights for every row. "
+        "the same index with the rear road exactly delayed, at the correlated weights for every row. "
         "Criteria: exact frequency domain, rear road e^(-j w l/V) times the front, on the scenario's road.",
         f"- The exact-delay design reaches J_exact = {exact.J_exact:.6g} against K_AC's {printed_ac.J_exact:.6g} "
         f"({_pct(exact.J_exact, printed_ac.J_exact)}): "

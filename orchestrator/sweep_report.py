@@ -155,7 +155,7 @@ def _plot_contour(result: DesignSweepResult, path: Path) -> None:
     if _log(usable[solve]) and usable[solve].max() / usable[solve].min() > 20:
         side.set_yscale("log")
     side.grid(True, which="both", lw=0.3)
-    side.set_title(f"the member of each family with the target SWS", fontsize=10)
+    side.set_title("the member of each family with the target SWS", fontsize=10)
     fig.savefig(path, dpi=120)
     plt.close(fig)
 

@@ -5,7 +5,6 @@ table of the binary against the functions the standard's header declares."""
 from __future__ import annotations
 
 import re
-import shutil
 import subprocess
 import sys
 import zipfile

@@ -176,8 +176,6 @@ def reference(params: dict, front, rear=None, forces=None, damping=None, pade_se
         pa, pb, pc, pd = pade_set
         pa, (scale, _) = linalg.matrix_balance(pa, permute=False, separate=True)
         pade_set = (pa, pb / scale[:, None], pc * scale[None, :], pd)
-    nact = 2 if (forces is not None and lag > 0) else 0
-    nval = 2 if damping is not None else 0
 
     def road(t, eta):
         xf, vf = front(t)[:2]

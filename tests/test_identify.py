@@ -5,7 +5,6 @@ road written as a scenario, and the one-line errors of malformed input."""
 from __future__ import annotations
 
 import csv
-import math
 
 import numpy as np
 import pytest

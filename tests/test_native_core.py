@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from conftest import fmu_path
-from orchestrator import master, native
+from orchestrator import native
 from orchestrator.errors import ConfigError, SimulationError
 from orchestrator.master import simulate
 from orchestrator.scenario import controller_connections

@@ -10,7 +10,6 @@ band power of the simulated response."""
 from __future__ import annotations
 
 import tomllib
-from pathlib import Path
 
 import pytest
 
