@@ -59,7 +59,6 @@ from __future__ import annotations
 
 import math
 import os
-import shutil
 import tempfile
 import tomllib
 from dataclasses import dataclass, field
@@ -68,7 +67,7 @@ from pathlib import Path
 import numpy as np
 from scipy import optimize, signal, stats
 
-from . import linear
+from . import linear, results
 from .errors import ConfigError
 from .measurements import SIGNALS, Measurements
 from .road_spectra import SingleSlope
@@ -832,39 +831,8 @@ def rms_scenario(result: RmsFit) -> str:
 
 # -------------------------------------------------------------------- output
 
-MARKER = "INCOMPLETE"
 #: Files that identify a folder as an earlier identification (safe to replace).
-RESULT_FILES = ("estimates.csv", "report.md", MARKER)
-
-
-def _write_folder(out: Path, write) -> list[str]:
-    """Write into a hidden sibling folder, then swap it into place (an earlier result is replaced
-    only if it looks like one)."""
-    out = Path(out)
-    if out.exists():
-        if not out.is_dir():
-            raise ConfigError(f"--out {out}: is a file, not a results folder")
-        if any(out.iterdir()) and not any((out / name).exists() for name in RESULT_FILES):
-            raise ConfigError(f"--out {out}: exists and holds no {' or '.join(RESULT_FILES)}, so it is not "
-                              "a results folder; refusing to replace it (choose another --out)")
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(f"--out {out}: cannot be created ({exc.strerror or exc})") from None
-    partial = out.parent / f".{out.name}.partial-{os.getpid()}"
-    shutil.rmtree(partial, ignore_errors=True)
-    partial.mkdir()
-    (partial / MARKER).write_text("This folder is being written or its run was interrupted.\n")
-    try:
-        files = write(partial)
-        (partial / MARKER).unlink()
-        if out.exists():
-            shutil.rmtree(out)
-        partial.rename(out)
-    except BaseException:
-        shutil.rmtree(partial, ignore_errors=True)
-        raise
-    return files
+RESULT_FILES = ("estimates.csv", "report.md")
 
 
 def _plt():
@@ -940,7 +908,7 @@ def write_psd_results(result: PsdFit, out: Path) -> list[str]:
         (folder / "report.md").write_text("\n".join(lines), encoding="utf-8")
         return ["estimates.csv", "psd.csv", "psd.png", "report.md"]
 
-    return _write_folder(out, write)
+    return results.write_folder(out, write, RESULT_FILES)
 
 
 def write_rms_results(result: RmsFit, out: Path) -> list[str]:
@@ -1039,4 +1007,4 @@ def write_rms_results(result: RmsFit, out: Path) -> list[str]:
         (folder / "report.md").write_text("\n".join(lines), encoding="utf-8")
         return files + ["report.md"]
 
-    return _write_folder(out, write)
+    return results.write_folder(out, write, RESULT_FILES)

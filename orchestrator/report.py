@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import shutil
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -28,7 +27,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from . import preview, response  # noqa: E402
+from . import preview, response, results  # noqa: E402
+from .results import MARKER  # noqa: E402,F401 (part of this module's interface)
 from .control.sweep import plot_fig43  # noqa: E402
 from .errors import ConfigError  # noqa: E402
 from .scenario import CRITERIA, enum_name  # noqa: E402
@@ -40,9 +40,8 @@ from .sweeps import DesignSweepResult  # noqa: E402
 
 __all__ = ["clear_previous", "write", "metrics_table", "plot_acc_dtl", "fig92", "MARKER"]
 
-MARKER = "INCOMPLETE"
 #: Files that identify a folder as results of an earlier run (safe to replace).
-RESULT_FILES = ("metrics.csv", "report.md", MARKER)
+RESULT_FILES = ("metrics.csv", "report.md")
 UNITS = {"ACC": "m/s^2", "DTL": "kN", "SWS": "m"}
 NAMES = {"ACC": "weighted rms body acceleration", "DTL": "rms dynamic tyre load",
          "SWS": "rms suspension working space"}
@@ -51,39 +50,13 @@ NAMES = {"ACC": "weighted rms body acceleration", "DTL": "rms dynamic tyre load"
 # ------------------------------------------------------------------- folders
 
 def clear_previous(out: Path) -> None:
-    """Remove an earlier run's results so none outlive a failed new run.
-
-    Refuses (ConfigError) to remove anything that does not look like results.
-    """
-    out = Path(out)
-    if not out.exists():
-        return
-    if not out.is_dir():
-        raise ConfigError(f"--out {out}: is a file, not a results folder")
-    if any(out.iterdir()) and not any((out / name).exists() for name in RESULT_FILES):
-        raise ConfigError(f"--out {out}: exists and holds no {' or '.join(RESULT_FILES)}, so it is not "
-                          f"a results folder; refusing to replace it (choose another --out)")
-    shutil.rmtree(out)
+    """Remove an earlier run's results so none outlive a failed new run (results.clear_previous)."""
+    results.clear_previous(out, RESULT_FILES)
 
 
 def write(result: StudyResult, out: Path) -> list[str]:
-    """Write all outputs to `out` (replaced whole); returns the file names."""
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    partial = out.parent / f".{out.name}.partial-{os.getpid()}"
-    shutil.rmtree(partial, ignore_errors=True)
-    partial.mkdir()
-    (partial / MARKER).write_text("This folder is being written or its run was interrupted; "
-                                  "its contents are not a complete result.\n")
-    try:
-        files = _write_all(result, partial)
-        (partial / MARKER).unlink()
-        clear_previous(out)
-        partial.rename(out)
-    except BaseException:
-        shutil.rmtree(partial, ignore_errors=True)
-        raise
-    return files
+    """Write all outputs to `out` (replaced whole, results.write_folder); returns the file names."""
+    return results.write_folder(out, lambda folder: _write_all(result, folder), RESULT_FILES)
 
 
 def _write_all(result: StudyResult, folder: Path) -> list[str]:
