@@ -71,7 +71,8 @@ def test_preview_design_table_meets_the_issue():
     """The exact-delay design reaches an exact-delay index at or below K_AC's."""
     loaded = scenario.load(CH7)
     sweep = next(s for s in loaded.sweeps if s.kind == "preview_designs")
-    result = study._preview_designs(sweep, loaded, None)
+    sweep.sws = None  # the table only (the curves: test_equal_workspace_curves_meet_their_target_sws)
+    result = study._preview_designs(sweep, loaded, study._Pool(1, None), None)
     t = result.designs.set_index("design")
     exact, printed = t.loc["exact-delay design"], t.loc["K_AC (thesis, as printed)"]
     assert exact["converged"] and exact["J_exact"] <= printed["J_exact"]
