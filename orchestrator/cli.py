@@ -205,7 +205,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _identify_road(args) -> None:
-    from . import identify, measurements
+    from . import identify, identify_report, measurements
 
     if (args.measurements is None) == (args.rms is None):
         raise ConfigError("identify-road: give either MEASUREMENTS.csv (with --speed) or --rms VALUES.toml")
@@ -223,7 +223,7 @@ def _identify_road(args) -> None:
         data = identify.read_rms(args.rms, args.vehicle, arm, n_co)
         result = identify.fit_rms(data, fit, p=3.0 if p is None else p, confidence=args.confidence)
         out = args.out or Path("results") / f"identify-{args.rms.stem}"
-        files = identify.write_rms_results(result, out)
+        files = identify_report.write_rms_results(result, out)
         for road in result.roads:
             e = road.estimates
             print(f"road {road.road.name}: G = {e['G'].value:.3g} ({e['G'].lo:.3g} - {e['G'].hi:.3g}), "
@@ -231,7 +231,7 @@ def _identify_road(args) -> None:
                   + f", residual {road.residual:.3f}"
                   + (f"; thesis G = {road.road.thesis['G']:g}, p = {road.road.thesis['p']:g}, residual "
                      f"{road.thesis_residual:.3f}" if road.thesis_residual is not None else ""))
-        text = identify.rms_scenario(result) if args.write_scenario else None
+        text = identify_report.rms_scenario(result) if args.write_scenario else None
     else:
         if args.speed is None:
             raise ConfigError("--speed: missing; the run's speed in m/s is required with MEASUREMENTS.csv")
@@ -250,17 +250,17 @@ def _identify_road(args) -> None:
                                   identify.N_CO if n_co is None else n_co, 2.5 if p is None else p,
                                   args.confidence)
         out = args.out or Path("results") / f"identify-{args.measurements.stem}"
-        files = identify.write_psd_results(result, out)
+        files = identify_report.write_psd_results(result, out)
         e = result.estimates
         print(f"G = {e['G'].value:.4g} ({e['G'].lo:.4g} - {e['G'].hi:.4g}), p = {e['p'].value:.4f} "
               + (f"({e['p'].lo:.4f} - {e['p'].hi:.4f})" if e['p'].fitted else "(fixed)")
               + f", residual {result.residual:.4f}"
               + "".join(f", {n} = {e[n].value:.4g} ({e[n].lo:.4g} - {e[n].hi:.4g}) {e[n].unit}"
                         for n in fit if n not in ("G", "p")))
-        text = identify.psd_scenario(result) if args.write_scenario else None
+        text = identify_report.psd_scenario(result) if args.write_scenario else None
     print(f"wrote {out}/: {', '.join(files)}", file=sys.stderr)
     if text is not None:
-        print(f"wrote {identify.write_scenario(args.write_scenario, text)}", file=sys.stderr)
+        print(f"wrote {identify_report.write_scenario(args.write_scenario, text)}", file=sys.stderr)
 
 
 def _export_ssp(args) -> None:
