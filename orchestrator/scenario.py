@@ -24,12 +24,13 @@ from .master import MODES
 from .spectra import DEFAULT_BAND
 from .system import Component, Connection, System, did_you_mean, check_parameter, model_description
 from .weighting import WEIGHTINGS
+from . import scenario_values as read
 from .sweeps import DERIVED, SECTIONS as SWEEP_SECTIONS, SWEEP_CHECKS, DesignSweepSpec, SweepCheck
 
 __all__ = [
     "Scenario", "SystemSpec", "Simulation", "Analysis", "Thesis", "SweepSpec", "PassiveSweepSpec", "WeightSweepSpec",
     "Claim", "SWEEP_CLAIMS", "Comparison", "Target", "DESIGNS", "WEIGHTS",
-    "load", "parse_override", "thesis_tables", "enum_value", "enum_name", "parameter_defaults", "FMU_DIR", "CRITERIA_OUTPUTS", "CRITERIA",
+    "load", "parse_override", "one_period", "thesis_tables", "enum_value", "enum_name", "parameter_defaults", "FMU_DIR", "CRITERIA_OUTPUTS", "CRITERIA",
     "HALF_CAR_ENDS", "criteria_outputs", "vehicle_ends", "ANALYSIS_KINDS", "ResponseClaim", "PreviewDesignSpec",
 ]
 
@@ -162,7 +163,6 @@ SCHEMA = {
     "claims": [dict.fromkeys(("text", "subject", "reference", "acc", "dtl", "signals", "window", "ratio"))],
 }
 
-_REQUIRED = object()
 
 
 # ----------------------------------------------------------------- dataclasses
@@ -392,118 +392,6 @@ class Scenario:
     claims: list[Comparison] = field(default_factory=list)
 
 
-# --------------------------------------------------------------- error context
-
-def _show(value) -> str:
-    """A value as it would be written in TOML, shortened."""
-    if isinstance(value, bool):
-        text = "true" if value else "false"
-    elif isinstance(value, str):
-        text = json.dumps(value)
-    elif isinstance(value, list):
-        text = "[" + ", ".join(_show(v) for v in value) + "]"
-    elif isinstance(value, dict):
-        text = "{ " + ", ".join(f"{k} = {_show(v)}" for k, v in value.items()) + " }"
-    else:
-        text = repr(value)
-    return text if len(text) <= 80 else text[:77] + "..."
-
-
-class _Context:
-    """Says where a key came from (the file or --set) and formats the error line."""
-
-    def __init__(self, file: str, overridden=()):
-        self.file = file
-        self.overridden = set(overridden)
-
-    def error(self, path: str, value=_REQUIRED, allowed: str = "") -> ConfigError:
-        from_set = any(path == o or path.startswith((o + ".", o + "[")) for o in self.overridden)
-        shown = path if value is _REQUIRED else f"{path} = {_show(value)}"
-        return ConfigError(f"{'--set' if from_set else self.file}: {shown}: {allowed}")
-
-
-# ------------------------------------------------------------- value readers
-
-def _keys(ctx, table, schema, path):
-    """Refuse a non-table or a key the schema does not have."""
-    if not isinstance(table, dict):
-        raise ctx.error(path, table, "a table is required")
-    for key, value in table.items():
-        if key not in schema:
-            raise ctx.error(_join(path, key), value,
-                            f"unknown key{did_you_mean(key, schema)}; allowed keys: {', '.join(schema)}")
-
-
-def _join(path, key):
-    return f"{path}.{key}" if path else key
-
-
-def _get(ctx, table, key, path, default=_REQUIRED, what=""):
-    if key in table:
-        return table[key]
-    if default is _REQUIRED:
-        raise ctx.error(_join(path, key), allowed=f"missing; required: {what}")
-    return default
-
-
-def _number(ctx, value, path, what="a number"):
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ctx.error(path, value, f"{what} is required")
-    return float(value)
-
-
-def _integer(ctx, value, path, what="an integer"):
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ctx.error(path, value, f"{what} is required")
-    return value
-
-
-def _string(ctx, value, path, what="a string"):
-    if not isinstance(value, str) or not value.strip():
-        raise ctx.error(path, value, f"{what} is required")
-    return value
-
-
-def _positive(ctx, value, path, what):
-    """A number > 0; `what` says what it is, e.g. "a working space in m"."""
-    number = _number(ctx, value, path, f"{what} > 0")
-    if number <= 0:
-        raise ctx.error(path, value, f"{what} > 0 is required")
-    return number
-
-
-def _range(ctx, value, path, what, positive=True):
-    """[low, high] with 0 < low < high (or just low < high); `what` is said after the rule."""
-    lowest = 0 if positive else -math.inf
-    if (not isinstance(value, list) or len(value) != 2
-            or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) for v in value)
-            or not lowest < value[0] < value[1]):
-        rule = "0 < low < high" if positive else "low < high"
-        raise ctx.error(path, value, f"[low, high] with {rule} is required ({what})")
-    return float(value[0]), float(value[1])
-
-
-def _points(ctx, raw, path, default):
-    points = _integer(ctx, raw.get("points", default), f"{path}.points", "an integer >= 2")
-    if points < 2:
-        raise ctx.error(f"{path}.points", points, "an integer >= 2 is required")
-    return points
-
-
-def _choice(ctx, value, path, choices):
-    if value not in choices:
-        raise ctx.error(path, value, f"allowed: {', '.join(map(json.dumps, choices))}{did_you_mean(str(value), choices)}")
-    return value
-
-
-def _multiple(ctx, value, step, path, what):
-    """Refuse a time that is not a whole number of communication steps."""
-    n = round(value / step)
-    if abs(n * step - value) > 1e-9 * max(1.0, value):
-        raise ctx.error(path, value, f"{what} must be a whole number of steps (step = {step:g} s)")
-    return n
-
-
 # ----------------------------------------------------------------- FMU values
 
 def _typed(var, text):
@@ -531,7 +419,7 @@ def _fmu_parameters(ctx, table, fmu, path, reserved=None) -> dict:
     variables = {v.name: v for v in md.modelVariables}
     checked = {}
     for name, value in table.items():
-        key = _join(path, name)
+        key = read.join(path, name)
         if reserved and name in reserved:
             raise ctx.error(key, value, f"not allowed here: {reserved[name]}")
         var = variables.get(name)
@@ -580,25 +468,25 @@ def _thesis(ctx, value, path) -> Thesis:
             raise ctx.error(path, value, f"no such thesis table entry{did_you_mean(value, tables)}; "
                                          f"entries: {', '.join(tables)}")
         key, value = value, tables[value]
-        ctx = _Context("orchestrator/data/thesis_tables.toml")
+        ctx = read.Context("orchestrator/data/thesis_tables.toml")
         path = json.dumps(key)
     if not isinstance(value, dict):
         raise ctx.error(path, value, "a table { ACC, DTL, SWS, source } or the key of a thesis table entry "
                                      f"({', '.join(thesis_tables())}) is required")
-    _keys(ctx, value, SCHEMA["systems"][0]["thesis"], path)
+    read.keys(ctx, value, SCHEMA["systems"][0]["thesis"], path)
     values = {}
     for name in CRITERIA:
         if name in value:
-            values[name] = _number(ctx, value[name], _join(path, name), "a number > 0")
+            values[name] = read.number(ctx, value[name], read.join(path, name), "a number > 0")
             if values[name] <= 0:
-                raise ctx.error(_join(path, name), value[name], "a number > 0 is required")
+                raise ctx.error(read.join(path, name), value[name], "a number > 0 is required")
     if not values:
         raise ctx.error(path, value, f"give at least one of {', '.join(CRITERIA)} (units m/s^2, kN, m)")
-    source = _string(ctx, _get(ctx, value, "source", path, what="the thesis table it comes from"),
-                     _join(path, "source"))
+    source = read.string(ctx, read.get(ctx, value, "source", path, what="the thesis table it comes from"),
+                     read.join(path, "source"))
     conditions = value.get("conditions", "")
     if not isinstance(conditions, str):
-        raise ctx.error(_join(path, "conditions"), conditions, "a string is required")
+        raise ctx.error(read.join(path, "conditions"), conditions, "a string is required")
     return Thesis(source=source, values=values, conditions=conditions, key=key)
 
 
@@ -606,29 +494,29 @@ def _thesis(ctx, value, path) -> Thesis:
 
 def _simulation(ctx, raw, road_fmu) -> Simulation:
     path = "simulation"
-    table = _get(ctx, raw, path, "", what="a [simulation] table (duration, warmup, step, seeds)")
-    _keys(ctx, table, SCHEMA[path], path)
+    table = read.get(ctx, raw, path, "", what="a [simulation] table (duration, warmup, step, seeds)")
+    read.keys(ctx, table, SCHEMA[path], path)
 
     def positive(key, what):
-        value = _number(ctx, _get(ctx, table, key, path, what=what), f"{path}.{key}", what)
+        value = read.number(ctx, read.get(ctx, table, key, path, what=what), f"{path}.{key}", what)
         if value <= 0:
             raise ctx.error(f"{path}.{key}", value, f"{what} is required")
         return value
 
     duration = positive("duration", "a duration in seconds > 0")
     step = positive("step", "a communication step in seconds > 0")
-    warmup = _number(ctx, _get(ctx, table, "warmup", path, what="seconds discarded before the record, >= 0"),
+    warmup = read.number(ctx, read.get(ctx, table, "warmup", path, what="seconds discarded before the record, >= 0"),
                      f"{path}.warmup", "a number of seconds >= 0")
     if warmup < 0:
         raise ctx.error(f"{path}.warmup", warmup, "a number of seconds >= 0 is required")
-    _multiple(ctx, duration, step, f"{path}.duration", "the duration")
-    _multiple(ctx, warmup, step, f"{path}.warmup", "the warm-up")
+    read.multiple(ctx, duration, step, f"{path}.duration", "the duration")
+    read.multiple(ctx, warmup, step, f"{path}.warmup", "the warm-up")
 
-    seeds = _get(ctx, table, "seeds", path, what="a non-empty array of integer road seeds")
+    seeds = read.get(ctx, table, "seeds", path, what="a non-empty array of integer road seeds")
     if not isinstance(seeds, list) or not seeds:
         raise ctx.error(f"{path}.seeds", seeds, "a non-empty array of integers is required")
     for k, seed in enumerate(seeds):
-        _integer(ctx, seed, f"{path}.seeds[{k}]")
+        read.integer(ctx, seed, f"{path}.seeds[{k}]")
         try:
             check_parameter(model_description(road_fmu), "seed", seed)
         except ConfigError as exc:
@@ -636,20 +524,20 @@ def _simulation(ctx, raw, road_fmu) -> Simulation:
     if len(set(seeds)) != len(seeds):
         raise ctx.error(f"{path}.seeds", seeds, "each seed at most once (a repeated seed is not an independent run)")
 
-    mode = _choice(ctx, table.get("mode", "ordered"), f"{path}.mode", MODES)
+    mode = read.choice(ctx, table.get("mode", "ordered"), f"{path}.mode", MODES)
     return Simulation(duration, warmup, step, tuple(seeds), mode)
 
 
 def _analysis(ctx, raw, sim: Simulation) -> Analysis:
     path = "analysis"
     table = raw.get(path, {})
-    _keys(ctx, table, SCHEMA[path], path)
-    kind = _choice(ctx, table.get("kind", "spectra"), f"{path}.kind", ANALYSIS_KINDS)
+    read.keys(ctx, table, SCHEMA[path], path)
+    kind = read.choice(ctx, table.get("kind", "spectra"), f"{path}.kind", ANALYSIS_KINDS)
     if kind == "response":
         return _response_analysis(ctx, table, path)
     if "signals" in table:
         raise ctx.error(f"{path}.signals", table["signals"], 'allowed only with kind = "response"')
-    weighting = _choice(ctx, table.get("weighting", "table2.2"), f"{path}.weighting", tuple(WEIGHTINGS))
+    weighting = read.choice(ctx, table.get("weighting", "table2.2"), f"{path}.weighting", tuple(WEIGHTINGS))
 
     band = table.get("band", list(DEFAULT_BAND))
     nyquist = 0.5 / sim.step
@@ -661,11 +549,11 @@ def _analysis(ctx, raw, sim: Simulation) -> Analysis:
         raise ctx.error(f"{path}.band", band,
                         f"the upper edge must be below the Nyquist frequency {nyquist:g} Hz of step = {sim.step:g} s")
 
-    ci = _choice(ctx, table.get("ci", "batch_means"), f"{path}.ci", CI_METHODS)
-    batches = _integer(ctx, table.get("batches", 8), f"{path}.batches", "an integer >= 2")
+    ci = read.choice(ctx, table.get("ci", "batch_means"), f"{path}.ci", CI_METHODS)
+    batches = read.integer(ctx, table.get("batches", 8), f"{path}.batches", "an integer >= 2")
     if batches < 2:
         raise ctx.error(f"{path}.batches", batches, "an integer >= 2 is required")
-    confidence = _number(ctx, table.get("confidence", 0.95), f"{path}.confidence", "a number between 0 and 1")
+    confidence = read.number(ctx, table.get("confidence", 0.95), f"{path}.confidence", "a number between 0 and 1")
     if not 0 < confidence < 1:
         raise ctx.error(f"{path}.confidence", confidence, "a number between 0 and 1 (exclusive) is required")
 
@@ -687,7 +575,7 @@ def _response_analysis(ctx, table, path) -> Analysis:
     for key in ("weighting", "band", "ci", "batches", "confidence"):
         if key in table:
             raise ctx.error(f"{path}.{key}", table[key], 'not used by kind = "response" (it records time histories)')
-    signals = _get(ctx, table, "signals", path, what='the time histories to record, e.g. ["car.rear_tyre_load"]')
+    signals = read.get(ctx, table, "signals", path, what='the time histories to record, e.g. ["car.rear_tyre_load"]')
     if (not isinstance(signals, list) or not signals or not all(isinstance(v, str) for v in signals)
             or len(set(signals)) != len(signals)):
         raise ctx.error(f"{path}.signals", signals, 'a non-empty array of distinct "component.variable" names')
@@ -699,16 +587,16 @@ def _response_claim(ctx, raw, k, systems, analysis) -> ResponseClaim:
     for key in ("acc", "dtl"):
         if key in raw:
             raise ctx.error(f"{path}.{key}", raw[key], 'a response claim compares signals: give signals, window, ratio')
-    text = _string(ctx, _get(ctx, raw, "text", path, what="the thesis's claim, as a sentence"), f"{path}.text")
+    text = read.string(ctx, read.get(ctx, raw, "text", path, what="the thesis's claim, as a sentence"), f"{path}.text")
     names = tuple(s.name for s in systems)
-    subject, reference = (_choice(ctx, _get(ctx, raw, key, path, what="a system name"), f"{path}.{key}", names)
+    subject, reference = (read.choice(ctx, read.get(ctx, raw, key, path, what="a system name"), f"{path}.{key}", names)
                           for key in ("subject", "reference"))
-    signals = _get(ctx, raw, "signals", path, what="an array of the analysis's signals")
+    signals = read.get(ctx, raw, "signals", path, what="an array of the analysis's signals")
     if not isinstance(signals, list) or not signals or not all(v in analysis.signals for v in signals):
         raise ctx.error(f"{path}.signals", signals, f"an array of analysis.signals ({', '.join(analysis.signals)})")
-    window = _range(ctx, _get(ctx, raw, "window", path, what="[from, to] in s after the front wheel's contact"),
+    window = read.value_range(ctx, read.get(ctx, raw, "window", path, what="[from, to] in s after the front wheel's contact"),
                     f"{path}.window", "seconds after the front wheel meets the step", positive=False)
-    ratio = _positive(ctx, _get(ctx, raw, "ratio", path, what="the least ratio of the excursions"), f"{path}.ratio",
+    ratio = read.positive(ctx, read.get(ctx, raw, "ratio", path, what="the least ratio of the excursions"), f"{path}.ratio",
                       "a ratio > 0")
     return ResponseClaim(text, subject, reference, tuple(signals), window, ratio)
 
@@ -725,7 +613,7 @@ def _connections(ctx, spec, path):
     return [Connection(src, dst) for src, dst in spec]
 
 
-def _one_period(ctx, sim, values, path, adjustments):
+def one_period(ctx, sim, values, path, adjustments):
     """Road `ds` and `length` for a record that is exactly one period of the
     generated profile: its N = length / ds must be a power of two, so ds is
     lowered (never raised) to the nearest value that makes it so."""
@@ -746,10 +634,10 @@ def _one_period(ctx, sim, values, path, adjustments):
 
 def _system(ctx, raw, k, sim, fmu_dir, names, scenario_road) -> SystemSpec:
     path = f"systems[{k}]"
-    _keys(ctx, raw, SCHEMA["systems"][0], path)
-    name = _file_name(ctx, raw, path, names, "a name for the system")
+    read.keys(ctx, raw, SCHEMA["systems"][0], path)
+    name = read.file_name(ctx, raw, path, names, "a name for the system")
 
-    vehicle = _string(ctx, _get(ctx, raw, "vehicle", path, what="the vehicle FMU's name"), f"{path}.vehicle")
+    vehicle = read.string(ctx, read.get(ctx, raw, "vehicle", path, what="the vehicle FMU's name"), f"{path}.vehicle")
     available = _fmu_names(fmu_dir)
     if vehicle not in available or vehicle == ROAD_FMU:
         listed = ", ".join(n for n in available if n != ROAD_FMU) or "none (run `make fmus`)"
@@ -761,7 +649,7 @@ def _system(ctx, raw, k, sim, fmu_dir, names, scenario_road) -> SystemSpec:
     controller = controller_fmu = None
     controller_parameters = {}
     if "controller" in raw:
-        controller = _string(ctx, raw["controller"], f"{path}.controller")
+        controller = read.string(ctx, raw["controller"], f"{path}.controller")
         if controller not in available or controller in (ROAD_FMU, vehicle):
             raise ctx.error(f"{path}.controller", controller,
                             f"no such controller FMU in {fmu_dir}{did_you_mean(controller, available)}")
@@ -781,7 +669,7 @@ def _system(ctx, raw, k, sim, fmu_dir, names, scenario_road) -> SystemSpec:
     periodic = source not in ("file", "step")
     if periodic:
         road_path = f"{path}.road" if "V" in raw.get("road", {}) else "road"
-        road["ds"], road["length"] = _one_period(ctx, sim, road_values, road_path, adjustments)
+        road["ds"], road["length"] = one_period(ctx, sim, road_values, road_path, adjustments)
         road_values.update(road)
     elif source == "file":
         adjustments.append("the road is a measured profile (not periodic): the record is Hann-windowed")
@@ -795,7 +683,7 @@ def _system(ctx, raw, k, sim, fmu_dir, names, scenario_road) -> SystemSpec:
     else:
         family = "half_car" if ends == HALF_CAR_ENDS else "quarter_car"
         default = f"controlled_{family}" if controller_fmu is not None else family
-        wiring = _choice(ctx, raw.get("wiring", default), f"{path}.wiring", tuple(WIRINGS))
+        wiring = read.choice(ctx, raw.get("wiring", default), f"{path}.wiring", tuple(WIRINGS))
         if not wiring.endswith(family):
             raise ctx.error(f"{path}.wiring", wiring, f"{vehicle} is a {family.replace('_', ' ')}: use "
                                                       f"{json.dumps(family)} or {json.dumps('controlled_' + family)}")
@@ -863,28 +751,18 @@ def _wheelbase(ctx, raw, path, vehicle_values, road, road_values, adjustments):
                                       "it is then set to a + b)")
 
 
-def _file_name(ctx, raw, path, names, what):
-    """A unique name that can name files."""
-    name = _string(ctx, _get(ctx, raw, "name", path, what=what), f"{path}.name")
-    if not re.fullmatch(r"[A-Za-z0-9_-]+", name):
-        raise ctx.error(f"{path}.name", name, "letters, digits, '_' and '-' only (it names files)")
-    if name in names:
-        raise ctx.error(f"{path}.name", name, "each name at most once")
-    return name
-
-
 def _claim(ctx, raw, path, laws) -> Claim:
-    _keys(ctx, raw, SCHEMA["sweeps"][0]["claims"][0], path)
-    check = _choice(ctx, _get(ctx, raw, "check", path, what=f"one of {', '.join(SWEEP_CLAIMS)}"),
+    read.keys(ctx, raw, SCHEMA["sweeps"][0]["claims"][0], path)
+    check = read.choice(ctx, read.get(ctx, raw, "check", path, what=f"one of {', '.join(SWEEP_CLAIMS)}"),
                     f"{path}.check", tuple(SWEEP_CLAIMS))
     missing = [law for law in SWEEP_CLAIMS[check] if law not in laws]
     if missing:
         raise ctx.error(f"{path}.check", check, f"compares {', '.join(SWEEP_CLAIMS[check])}: add "
                                                 f"{', '.join(map(json.dumps, missing))} to the sweep's laws")
-    text = _string(ctx, _get(ctx, raw, "text", path, what="the thesis's claim, as a sentence"), f"{path}.text")
+    text = read.string(ctx, read.get(ctx, raw, "text", path, what="the thesis's claim, as a sentence"), f"{path}.text")
     gap = None
     if check == "five_gain_lowest":
-        gap = _get(ctx, raw, "expected_gap", path, what="[low, high], the range (a fraction, e.g. "
+        gap = read.get(ctx, raw, "expected_gap", path, what="[low, high], the range (a fraction, e.g. "
                                                          "[-0.06, -0.04]) the claim puts the largest gap in")
         if (not isinstance(gap, list) or len(gap) != 2
                 or any(isinstance(g, bool) or not isinstance(g, (int, float)) for g in gap) or not gap[0] < gap[1]):
@@ -898,14 +776,14 @@ def _claim(ctx, raw, path, laws) -> Claim:
 
 def _sweep(ctx, raw, k, names, fmu_dir, road_fmu, road, systems):
     path = f"sweeps[{k}]"
-    _keys(ctx, raw, SCHEMA["sweeps"][0], path)
-    name = _file_name(ctx, raw, path, names, "a name for the sweep (it names its plot)")
+    read.keys(ctx, raw, SCHEMA["sweeps"][0], path)
+    name = read.file_name(ctx, raw, path, names, "a name for the sweep (it names its plot)")
     if name in RESERVED_NAMES or name.startswith(("psd_", "fv_", "switching_")):
         raise ctx.error(f"{path}.name", name, f"taken by the report's own files ({', '.join(RESERVED_NAMES)}, "
                                               "psd_*, fv_*, switching_*)")
     if name in [n for s in systems for n in s.result_names]:
         raise ctx.error(f"{path}.name", name, "taken by a system (claims refer to both by name)")
-    kind = _choice(ctx, _get(ctx, raw, "kind", path, what=f"one of {', '.join(SWEEP_KINDS)}"),
+    kind = read.choice(ctx, read.get(ctx, raw, "kind", path, what=f"one of {', '.join(SWEEP_KINDS)}"),
                    f"{path}.kind", SWEEP_KINDS)
     for key, value in raw.items():
         if key not in SWEEP_KEYS[kind]:
@@ -920,20 +798,20 @@ def _sweep(ctx, raw, k, names, fmu_dir, road_fmu, road, systems):
     if kind in ("grid", "list", "contour"):
         return _design_sweep(ctx, raw, path, name, kind, systems, road_fmu)
 
-    laws = _get(ctx, raw, "laws", path, what=f"an array of control laws ({', '.join(LAWS)})")
+    laws = read.get(ctx, raw, "laws", path, what=f"an array of control laws ({', '.join(LAWS)})")
     if not isinstance(laws, list) or not laws:
         raise ctx.error(f"{path}.laws", laws, f"a non-empty array of laws ({', '.join(map(json.dumps, LAWS))})")
     for j, law in enumerate(laws):
-        _choice(ctx, law, f"{path}.laws[{j}]", tuple(LAWS))
+        read.choice(ctx, law, f"{path}.laws[{j}]", tuple(LAWS))
     if len(set(laws)) != len(laws):
         raise ctx.error(f"{path}.laws", laws, "each law at most once")
 
-    sws = _positive(ctx, _get(ctx, raw, "sws", path, what="the target rms working space in m"), f"{path}.sws",
+    sws = read.positive(ctx, read.get(ctx, raw, "sws", path, what="the target rms working space in m"), f"{path}.sws",
                     "a working space in m")
-    q1 = _range(ctx, _get(ctx, raw, "q1", path, what="[low, high], the range of the tyre-deflection weight"),
+    q1 = read.value_range(ctx, read.get(ctx, raw, "q1", path, what="[low, high], the range of the tyre-deflection weight"),
                 f"{path}.q1", "rho = 1")
-    points = _points(ctx, raw, path, 25)
-    alpha = _positive(ctx, raw.get("alpha", 0.005), f"{path}.alpha", "a filter coefficient in cycles/m")
+    points = read.points(ctx, raw, path, 25)
+    alpha = read.positive(ctx, raw.get("alpha", 0.005), f"{path}.alpha", "a filter coefficient in cycles/m")
 
     road_values = {**parameter_defaults(road_fmu), **road}
     if road_values["source"] == enum_value(road_fmu, "source", "file"):
@@ -967,8 +845,8 @@ def _preview_designs(ctx, raw, path, name, road_fmu, road) -> PreviewDesignSpec:
         raise ctx.error(f"{path}.pade", approximations, "a non-empty array of delay approximations, e.g. "
                                                         '["standard-4", "thesis-4"]')
     for j, text in enumerate(approximations):
-        _choice(ctx, text, f"{path}.pade[{j}]", APPROXIMATIONS)
-    alpha = _positive(ctx, raw.get("alpha", 0.005), f"{path}.alpha", "a filter coefficient in cycles/m")
+        read.choice(ctx, text, f"{path}.pade[{j}]", APPROXIMATIONS)
+    alpha = read.positive(ctx, raw.get("alpha", 0.005), f"{path}.alpha", "a filter coefficient in cycles/m")
     road_values = {**parameter_defaults(road_fmu), **road}
     if enum_name(road_fmu, "source", road_values["source"]) in ("file", "step"):
         raise ctx.error("road.source", enum_name(road_fmu, "source", road_values["source"]),
@@ -979,14 +857,14 @@ def _preview_designs(ctx, raw, path, name, road_fmu, road) -> PreviewDesignSpec:
                                                                         "the curves)")
     sws, q_tyre, points, curves = None, (1000.0, 20000.0), 6, ()
     if "sws" in raw:
-        sws = _positive(ctx, raw["sws"], f"{path}.sws", "a working space in m")
-        q_tyre = _range(ctx, raw.get("q_tyre", list(q_tyre)), f"{path}.q_tyre", "tyre-deflection weights, rho = 1")
-        points = _points(ctx, raw, path, points)
+        sws = read.positive(ctx, raw["sws"], f"{path}.sws", "a working space in m")
+        q_tyre = read.value_range(ctx, raw.get("q_tyre", list(q_tyre)), f"{path}.q_tyre", "tyre-deflection weights, rho = 1")
+        points = read.points(ctx, raw, path, points)
         curves = raw.get("curves", list(CURVE_LAWS))
         if not isinstance(curves, list) or not curves or len(set(curves)) != len(curves):
             raise ctx.error(f"{path}.curves", curves, f"a non-empty array of distinct laws ({', '.join(CURVE_LAWS)})")
         for j, law in enumerate(curves):
-            _choice(ctx, law, f"{path}.curves[{j}]", CURVE_LAWS)
+            read.choice(ctx, law, f"{path}.curves[{j}]", CURVE_LAWS)
     return PreviewDesignSpec(name=name, kind="preview_designs", uncorrelated=weights("uncorrelated", (4700, 300)),
                              correlated=weights("correlated", (5000, 400)), pade=tuple(approximations), alpha=alpha,
                              road_fmu=road_fmu, road_values=road_values, sws=sws, q_tyre=q_tyre, points=points,
@@ -995,7 +873,7 @@ def _preview_designs(ctx, raw, path, name, road_fmu, road) -> PreviewDesignSpec:
 
 def _base_system(ctx, raw, path, systems, what) -> SystemSpec:
     """The system a sweep varies, named by its `system` key."""
-    name = _string(ctx, _get(ctx, raw, "system", path, what=what), f"{path}.system")
+    name = read.string(ctx, read.get(ctx, raw, "system", path, what=what), f"{path}.system")
     by_name = {s.name: s for s in systems}
     if name not in by_name:
         raise ctx.error(f"{path}.system", name, f"no such system{did_you_mean(name, by_name)}; "
@@ -1012,21 +890,21 @@ def _passive_sweep(ctx, raw, path, name, systems) -> PassiveSweepSpec:
     if not base.periodic:
         raise ctx.error(f"{path}.system", base.name, "its road is a measured profile, which has no spectrum "
                                                      "for the exact curve")
-    ks = _range(ctx, _get(ctx, raw, "ks", path, what="[low, high], the spring range in N/m"), f"{path}.ks",
+    ks = read.value_range(ctx, read.get(ctx, raw, "ks", path, what="[low, high], the spring range in N/m"), f"{path}.ks",
                 "N/m, swept log-evenly")
     for value in ks:
         try:
             check_parameter(model_description(base.vehicle_fmu), "Ks", value)
         except ConfigError as exc:
             raise ctx.error(f"{path}.ks", raw["ks"], str(exc)) from None
-    sws = _positive(ctx, _get(ctx, raw, "sws", path, what="the target rms working space in m"), f"{path}.sws",
+    sws = read.positive(ctx, read.get(ctx, raw, "sws", path, what="the target rms working space in m"), f"{path}.sws",
                     "a working space in m")
     return PassiveSweepSpec(name=name, kind="passive_workspace", system=base, ks=ks,
-                            points=_points(ctx, raw, path, 9), sws=sws)
+                            points=read.points(ctx, raw, path, 9), sws=sws)
 
 
 def _weight_sweep(ctx, raw, path, name, systems) -> WeightSweepSpec:
-    design = _choice(ctx, _get(ctx, raw, "design", path, what=f"one of {', '.join(DESIGNS)}"), f"{path}.design",
+    design = read.choice(ctx, read.get(ctx, raw, "design", path, what=f"one of {', '.join(DESIGNS)}"), f"{path}.design",
                      tuple(DESIGNS))
     base = _base_system(ctx, raw, path, systems, f"the system whose {DESIGNS[design]} controller gets the gains")
     if base.controller != DESIGNS[design]:
@@ -1038,7 +916,7 @@ def _weight_sweep(ctx, raw, path, name, systems) -> WeightSweepSpec:
                                                      "spring or damper: its Ks and Cs must be 0")
     sws = None
     if "sws" in raw:
-        sws = _positive(ctx, raw["sws"], f"{path}.sws", "a working space in m")
+        sws = read.positive(ctx, raw["sws"], f"{path}.sws", "a working space in m")
         if "q2" in raw:
             raise ctx.error(f"{path}.q2", raw["q2"], "q2 is solved for the sws target: give sws or q2, not both")
 
@@ -1047,9 +925,9 @@ def _weight_sweep(ctx, raw, path, name, systems) -> WeightSweepSpec:
         key = f"{path}.{weight}"
         value = raw.get(weight, default)
         if isinstance(value, list):
-            swept.append((weight, _range(ctx, value, key, "the weight swept, log-evenly")))
+            swept.append((weight, read.value_range(ctx, value, key, "the weight swept, log-evenly")))
             continue
-        value = _number(ctx, value, key, "a weight (a number, or [low, high] for the weight swept)")
+        value = read.number(ctx, value, key, "a weight (a number, or [low, high] for the weight swept)")
         if value < 0 or (weight == "rho" and value == 0):
             raise ctx.error(key, value, "a weight >= 0 is required" if weight != "rho" else "rho > 0 is required")
         weights[weight] = value
@@ -1064,9 +942,9 @@ def _weight_sweep(ctx, raw, path, name, systems) -> WeightSweepSpec:
             raise ctx.error(f"{path}.q3", raw["q3"], "the body-acceleration weight q3 belongs to "
                                                      "design = \"spring\" (eqs 5.4-5.10) only")
         weights.pop("q3")
-    alpha = _positive(ctx, raw.get("alpha", 0.005), f"{path}.alpha", "a filter coefficient in cycles/m")
+    alpha = read.positive(ctx, raw.get("alpha", 0.005), f"{path}.alpha", "a filter coefficient in cycles/m")
     return WeightSweepSpec(name=name, kind="weights", system=base, design=design, weights=weights, vary=vary,
-                           values=values, points=_points(ctx, raw, path, 5), sws=sws, alpha=alpha)
+                           values=values, points=read.points(ctx, raw, path, 5), sws=sws, alpha=alpha)
 
 
 # ------------------------------------- grid, list and contour sweeps (orchestrator.sweeps)
@@ -1089,7 +967,7 @@ def _design_sweep(ctx, raw, path, name, kind, systems, road_fmu) -> DesignSweepS
         raise ctx.error(f"{path}.system", base.name, "a quarter car is required (a half car has two ends' criteria)")
     design = None
     if "design" in raw:
-        design = _choice(ctx, raw["design"], f"{path}.design", tuple(DESIGNS))
+        design = read.choice(ctx, raw["design"], f"{path}.design", tuple(DESIGNS))
         if base.controller != DESIGNS[design]:
             raise ctx.error(f"{path}.system", base.name, f"design = {json.dumps(design)} gives gains to a "
                                                          f"{DESIGNS[design]} controller; this system's controller "
@@ -1110,7 +988,7 @@ def _design_sweep(ctx, raw, path, name, kind, systems, road_fmu) -> DesignSweepS
         weights = {k: v for k, v in {**WEIGHTS, **weights}.items() if k != "q3" or design == "spring"}
 
     if kind == "list":
-        cases_raw = _get(ctx, raw, "cases", path, what="an array of tables, each a point: { \"parameters.Ks\" = ... }")
+        cases_raw = read.get(ctx, raw, "cases", path, what="an array of tables, each a point: { \"parameters.Ks\" = ... }")
         if not isinstance(cases_raw, list) or not cases_raw or not all(isinstance(c, dict) for c in cases_raw):
             raise ctx.error(f"{path}.cases", cases_raw, "a non-empty array of tables of parameter values is required")
         keys = list(cases_raw[0])
@@ -1122,7 +1000,7 @@ def _design_sweep(ctx, raw, path, name, kind, systems, road_fmu) -> DesignSweepS
             cases.append({p: _sweep_value(ctx, p, v, f"{path}.cases[{j}].{p}", base, design) for p, v in case.items()})
         axes = {p: tuple(c[p] for c in cases) for p in keys}
     else:
-        axes_raw = _get(ctx, raw, "axes", path, what="a table of parameters and their values, e.g. "
+        axes_raw = read.get(ctx, raw, "axes", path, what="a table of parameters and their values, e.g. "
                                                      "axes = { \"parameters.Ks\" = [10000.0, 20000.0] }")
         if not isinstance(axes_raw, dict) or not axes_raw:
             raise ctx.error(f"{path}.axes", axes_raw, "a non-empty table: parameter path -> array of values or "
@@ -1144,29 +1022,29 @@ def _design_sweep(ctx, raw, path, name, kind, systems, road_fmu) -> DesignSweepS
         raise ctx.error(f"{path}.curve", raw["curve"], "a list is one curve through its cases in order")
     sws_limit = None
     if "sws_limit" in raw:
-        sws_limit = _number(ctx, raw["sws_limit"], f"{path}.sws_limit", "a fraction >= 0, e.g. 0.01 for +1 %")
+        sws_limit = read.number(ctx, raw["sws_limit"], f"{path}.sws_limit", "a fraction >= 0, e.g. 0.01 for +1 %")
         if sws_limit < 0:
             raise ctx.error(f"{path}.sws_limit", raw["sws_limit"], "a fraction >= 0 is required, e.g. 0.01 for +1 %")
-    alpha = _positive(ctx, raw.get("alpha", 0.005), f"{path}.alpha", "a filter coefficient in cycles/m")
+    alpha = read.positive(ctx, raw.get("alpha", 0.005), f"{path}.alpha", "a filter coefficient in cycles/m")
     spec = DesignSweepSpec(name=name, kind=kind, system=base, axes=axes, cases=cases, curve=curve, design=design,
                            weights=weights, alpha=alpha, sws_limit=sws_limit)
     if kind == "contour":
-        spec.solve = _string(ctx, _get(ctx, raw, "solve", path, what="the parameter solved for, e.g. "
+        spec.solve = read.string(ctx, read.get(ctx, raw, "solve", path, what="the parameter solved for, e.g. "
                                                                       "\"parameters.d\""), f"{path}.solve")
         if spec.solve in axes:
             raise ctx.error(f"{path}.solve", spec.solve, "the solved parameter cannot also be an axis")
-        low, high = _range(ctx, _get(ctx, raw, "range", path, what=f"[low, high], where {spec.solve} is searched "
+        low, high = read.value_range(ctx, read.get(ctx, raw, "range", path, what=f"[low, high], where {spec.solve} is searched "
                                                                      "(log scale)"), f"{path}.range",
                            f"where {spec.solve} is searched, on a log scale")
         for v in (low, high):
             _sweep_value(ctx, spec.solve, v, f"{path}.range", base, design)
         _derived_order(ctx, {**axes, spec.solve: ()}, path)
         spec.solve_range = (low, high)
-        targets = _get(ctx, raw, "sws", path, what="the target rms working space in m (or an array of them)")
+        targets = read.get(ctx, raw, "sws", path, what="the target rms working space in m (or an array of them)")
         targets = targets if isinstance(targets, list) else [targets]
         if not targets:
             raise ctx.error(f"{path}.sws", targets, "a working space in m > 0 or a non-empty array of them")
-        spec.targets = tuple(_positive(ctx, t, f"{path}.sws", "a working space in m") for t in targets)
+        spec.targets = tuple(read.positive(ctx, t, f"{path}.sws", "a working space in m") for t in targets)
         lines = raw.get("lines", [])
         if not isinstance(lines, list):
             raise ctx.error(f"{path}.lines", lines, f"an array of values of {spec.solve} (lines of constant value)")
@@ -1189,11 +1067,11 @@ def _axis_values(ctx, spec, where) -> list:
         return spec
     if not isinstance(spec, dict):
         raise ctx.error(where, spec, "an array of values or { from, to, points, spacing = \"log\" | \"linear\" }")
-    _keys(ctx, spec, ("from", "to", "points", "spacing"), where)
-    spacing = _choice(ctx, spec.get("spacing", "log"), f"{where}.spacing", ("log", "linear"))
-    start = _number(ctx, _get(ctx, spec, "from", where, what="the first value"), f"{where}.from")
-    stop = _number(ctx, _get(ctx, spec, "to", where, what="the last value"), f"{where}.to")
-    points = _points(ctx, spec, where, None) if "points" in spec else _get(ctx, spec, "points", where,
+    read.keys(ctx, spec, ("from", "to", "points", "spacing"), where)
+    spacing = read.choice(ctx, spec.get("spacing", "log"), f"{where}.spacing", ("log", "linear"))
+    start = read.number(ctx, read.get(ctx, spec, "from", where, what="the first value"), f"{where}.from")
+    stop = read.number(ctx, read.get(ctx, spec, "to", where, what="the last value"), f"{where}.to")
+    points = read.points(ctx, spec, where, None) if "points" in spec else read.get(ctx, spec, "points", where,
                                                                           what="the number of values, >= 2")
     if start == stop or (spacing == "log" and (start <= 0 or stop <= 0)):
         raise ctx.error(where, spec, "from != to, both > 0 for spacing = \"log\"")
@@ -1205,7 +1083,7 @@ def _axis_values(ctx, spec, where) -> list:
 def _design_weight(ctx, key, value, where, design) -> float:
     if key not in WEIGHTS:
         raise ctx.error(where, value, f"unknown weight{did_you_mean(key, WEIGHTS)}; weights: {', '.join(WEIGHTS)}")
-    value = _number(ctx, value, where, "a weight >= 0 (rho > 0)")
+    value = read.number(ctx, value, where, "a weight >= 0 (rho > 0)")
     if value < 0 or (key == "rho" and value == 0):
         raise ctx.error(where, value, "a weight >= 0 is required" if key != "rho" else "rho > 0 is required")
     if key == "q3" and design != "spring" and value != 0:
@@ -1228,7 +1106,7 @@ def _sweep_value(ctx, parameter, value, where, base: SystemSpec, design):
         if not all(n in values for n in names):
             raise ctx.error(where, parameter, f"{DERIVED[parameter]}: system {base.name} ({fmu}) has no "
                                               f"{' / '.join(names)}")
-        number = _positive(ctx, value, where, f"{key} (sets {DERIVED[parameter].split(' (')[0]})")
+        number = read.positive(ctx, value, where, f"{key} (sets {DERIVED[parameter].split(' (')[0]})")
         if parameter == "controller_parameters.soft_ratio" and number > 1:
             raise ctx.error(where, value, "a ratio C_soft / C_hard in (0, 1] is required")
         return number
@@ -1255,14 +1133,14 @@ def _derived_order(ctx, paths, where):
 
 
 def _design_claim(ctx, raw, path, spec: DesignSweepSpec) -> SweepCheck:
-    _keys(ctx, raw, DESIGN_CLAIM_KEYS, path)
+    read.keys(ctx, raw, DESIGN_CLAIM_KEYS, path)
     kinds = [c for c, k in SWEEP_CHECKS.items() if spec.kind in k]
-    check = _choice(ctx, _get(ctx, raw, "check", path, what=f"one of {', '.join(kinds)}"), f"{path}.check",
+    check = read.choice(ctx, read.get(ctx, raw, "check", path, what=f"one of {', '.join(kinds)}"), f"{path}.check",
                     tuple(kinds))
     for key, value in raw.items():
         if DESIGN_CLAIM_KEYS[key] and check not in DESIGN_CLAIM_KEYS[key]:
             raise ctx.error(f"{path}.{key}", value, f"not a key of check = {json.dumps(check)}")
-    text = _string(ctx, _get(ctx, raw, "text", path, what="the thesis's claim, as a sentence"), f"{path}.text")
+    text = read.string(ctx, read.get(ctx, raw, "text", path, what="the thesis's claim, as a sentence"), f"{path}.text")
     known = list(spec.axes) + ([spec.solve] if spec.solve else [])
 
     def path_of(value, where):
@@ -1271,12 +1149,12 @@ def _design_claim(ctx, raw, path, spec: DesignSweepSpec) -> SweepCheck:
         return value
 
     def point(key, required=True):
-        table = raw.get(key) if not required else _get(ctx, raw, key, path, what="a table of parameter values")
+        table = raw.get(key) if not required else read.get(ctx, raw, key, path, what="a table of parameter values")
         if table is None:
             return {}
         if not isinstance(table, dict) or not table:
             raise ctx.error(f"{path}.{key}", table, "a non-empty table: parameter path -> value")
-        return {path_of(p, f"{path}.{key}.{p}"): _number(ctx, v, f"{path}.{key}.{p}") for p, v in table.items()}
+        return {path_of(p, f"{path}.{key}.{p}"): read.number(ctx, v, f"{path}.{key}.{p}") for p, v in table.items()}
 
     def change(key):
         if key not in raw:
@@ -1290,7 +1168,7 @@ def _design_claim(ctx, raw, path, spec: DesignSweepSpec) -> SweepCheck:
         return (float(value[0]), float(value[1]))
 
     def rtol():
-        return _positive(ctx, _get(ctx, raw, "rtol", path, what="the allowed relative difference, e.g. 0.02"),
+        return read.positive(ctx, read.get(ctx, raw, "rtol", path, what="the allowed relative difference, e.g. 0.02"),
                          f"{path}.rtol", "a relative tolerance")
 
     def curve():
@@ -1306,21 +1184,21 @@ def _design_claim(ctx, raw, path, spec: DesignSweepSpec) -> SweepCheck:
         table = raw.get("ranges", {})
         if not isinstance(table, dict):
             raise ctx.error(f"{path}.ranges", table, "a table: parameter path -> [low, high]")
-        return {path_of(p, f"{path}.ranges.{p}"): _range(ctx, r, f"{path}.ranges.{p}", "the parameter's range",
+        return {path_of(p, f"{path}.ranges.{p}"): read.value_range(ctx, r, f"{path}.ranges.{p}", "the parameter's range",
                                                          positive=False) for p, r in table.items()}
 
     claim = {"check": check, "text": text}
     if check == "change":
         claim.update(at=point("at"), reference=point("reference"), acc=change("acc"), dtl=change("dtl"),
-                     mode=_choice(ctx, raw.get("mode", "all"), f"{path}.mode", ("all", "any")))
+                     mode=read.choice(ctx, raw.get("mode", "all"), f"{path}.mode", ("all", "any")))
         if claim["acc"] is None and claim["dtl"] is None:
             raise ctx.error(path, allowed="give acc and/or dtl, the expected change as [low, high] fractions")
     elif check in ("monotone", "largest_gain"):
-        claim["parameter"] = path_of(_get(ctx, raw, "parameter", path, what="one of the sweep's parameters"),
+        claim["parameter"] = path_of(read.get(ctx, raw, "parameter", path, what="one of the sweep's parameters"),
                                      f"{path}.parameter")
         if check == "monotone":
-            claim["sense"] = _choice(ctx, raw.get("sense", "increasing"), f"{path}.sense", ("increasing", "decreasing"))
-            claim["criterion"] = _choice(ctx, raw.get("criterion", "acc"), f"{path}.criterion", ("acc", "dtl", "sws"))
+            claim["sense"] = read.choice(ctx, raw.get("sense", "increasing"), f"{path}.sense", ("increasing", "decreasing"))
+            claim["criterion"] = read.choice(ctx, raw.get("criterion", "acc"), f"{path}.criterion", ("acc", "dtl", "sws"))
         elif claim["parameter"] not in spec.label_paths:
             raise ctx.error(f"{path}.parameter", claim["parameter"], f"one of the parameters that name the curves "
                                                                      f"({', '.join(spec.label_paths) or 'none'})")
@@ -1334,16 +1212,16 @@ def _design_claim(ctx, raw, path, spec: DesignSweepSpec) -> SweepCheck:
         if missing:
             raise ctx.error(f"{path}.at", raw["at"], f"a whole design: give {', '.join(missing)} too")
         if "sws" in raw:
-            claim["target"] = _positive(ctx, raw["sws"], f"{path}.sws", "a working space in m")
+            claim["target"] = read.positive(ctx, raw["sws"], f"{path}.sws", "a working space in m")
             if claim["target"] not in spec.targets:
                 raise ctx.error(f"{path}.sws", raw["sws"], f"one of the sweep's targets ({', '.join(map(str, spec.targets))})")
     elif check == "select":
-        claim.update(rule=_choice(ctx, raw.get("rule", "least_acc"), f"{path}.rule", ("least_acc", "least_dtl")),
+        claim.update(rule=read.choice(ctx, raw.get("rule", "least_acc"), f"{path}.rule", ("least_acc", "least_dtl")),
                      ranges=ranges(), curve=curve(), rtol=rtol())
         if claim["curve"] is None and spec.curve_names:
             raise ctx.error(f"{path}.curve", allowed=f"missing; required: one of the sweep's curves "
                                                      f"({', '.join(spec.curve_names)})")
-        thesis = _thesis(ctx, _get(ctx, raw, "thesis", path, what="a thesis_tables.toml key or { ACC, DTL, source }"),
+        thesis = _thesis(ctx, read.get(ctx, raw, "thesis", path, what="a thesis_tables.toml key or { ACC, DTL, source }"),
                          f"{path}.thesis")
         claim["thesis"] = {**thesis.values, "source": thesis.source}
     return SweepCheck(**claim)
@@ -1351,11 +1229,11 @@ def _design_claim(ctx, raw, path, spec: DesignSweepSpec) -> SweepCheck:
 
 def _comparison(ctx, raw, k, systems, sweeps) -> Comparison:
     path = f"claims[{k}]"
-    _keys(ctx, raw, SCHEMA["claims"][0], path)
-    text = _string(ctx, _get(ctx, raw, "text", path, what="the thesis's claim, as a sentence"), f"{path}.text")
+    read.keys(ctx, raw, SCHEMA["claims"][0], path)
+    text = read.string(ctx, read.get(ctx, raw, "text", path, what="the thesis's claim, as a sentence"), f"{path}.text")
     what = "a system, a sweep (sweep.law for one of several laws) or an array of systems"
-    subject = _target(ctx, _get(ctx, raw, "subject", path, what=what), f"{path}.subject", systems, sweeps)
-    reference = _target(ctx, _get(ctx, raw, "reference", path, what=what), f"{path}.reference", systems, sweeps)
+    subject = _target(ctx, read.get(ctx, raw, "subject", path, what=what), f"{path}.subject", systems, sweeps)
+    reference = _target(ctx, read.get(ctx, raw, "reference", path, what=what), f"{path}.reference", systems, sweeps)
     changes = {}
     for key in ("acc", "dtl"):
         if key not in raw:
@@ -1386,7 +1264,7 @@ def _target(ctx, value, path, systems, sweeps) -> Target:
             if item not in names:
                 raise ctx.error(f"{path}[{j}]", item, f"no such system{did_you_mean(item, names)}")
         return Target(label=", ".join(value), systems=tuple(value))
-    _string(ctx, value, path, "a system or sweep name")
+    read.string(ctx, value, path, "a system or sweep name")
     if value in names:
         return Target(label=value, systems=(value,))
     sweep_name, _, curve = value.partition(".")
@@ -1438,7 +1316,7 @@ def _tokens(path: str) -> list:
 def _apply_override(raw: dict, path: str, value) -> str:
     """Set one dotted key in the raw scenario; returns its canonical path."""
     def fail(at, allowed):
-        return ConfigError(f"--set: {at} = {_show(value)}: {allowed}")
+        return ConfigError(f"--set: {at} = {read.show(value)}: {allowed}")
 
     node, schema, canonical = raw, SCHEMA, ""
     tokens = _tokens(path)
@@ -1459,11 +1337,11 @@ def _apply_override(raw: dict, path: str, value) -> str:
                 raise fail(canonical, f"a whole {entry} cannot be set; set one of its keys")
             node, schema = node[index], schema[0]
             continue
-        key_path = _join(canonical, str(token))
+        key_path = read.join(canonical, str(token))
         if schema is None:
             raise fail(key_path, f"{canonical} is a value, not a table")
         if not isinstance(node, dict):
-            raise fail(key_path, f"{canonical} is {_show(node)}, not a table; set {canonical} itself")
+            raise fail(key_path, f"{canonical} is {read.show(node)}, not a table; set {canonical} itself")
         if schema is not PARAMETERS and token not in schema:
             raise fail(key_path, f"unknown key{did_you_mean(str(token), schema)}; allowed keys: {', '.join(schema)}")
         child = None if schema is PARAMETERS else schema[token]
@@ -1511,10 +1389,10 @@ def load(path, overrides=(), fmu_dir: Path = FMU_DIR) -> Scenario:
         raise ConfigError(f"{file}: not valid TOML: {exc}") from None
 
     applied = [_apply_override(raw, *parse_override(text)) for text in overrides]
-    ctx = _Context(file, applied)
+    ctx = read.Context(file, applied)
 
-    _keys(ctx, raw, SCHEMA, "")
-    title = _string(ctx, _get(ctx, raw, "title", "", what="a title string"), "title")
+    read.keys(ctx, raw, SCHEMA, "")
+    title = read.string(ctx, read.get(ctx, raw, "title", "", what="a title string"), "title")
     notes = raw.get("notes", [])
     if not isinstance(notes, list) or not all(isinstance(n, str) for n in notes):
         raise ctx.error("notes", notes, "an array of strings is required")
@@ -1525,14 +1403,14 @@ def load(path, overrides=(), fmu_dir: Path = FMU_DIR) -> Scenario:
     sim = _simulation(ctx, raw, road_fmu)
     analysis = _analysis(ctx, raw, sim)
     report = raw.get("report", {})
-    _keys(ctx, report, SCHEMA["report"], "report")
+    read.keys(ctx, report, SCHEMA["report"], "report")
     timeseries = report.get("timeseries", False)
     if not isinstance(timeseries, bool):
         raise ctx.error("report.timeseries", timeseries, "true or false is required")
 
     road = _fmu_parameters(ctx, raw.get("road", {}), road_fmu, "road", ROAD_SET_BY_STUDY)
 
-    systems_raw = _get(ctx, raw, "systems", "", what="at least one [[systems]] table")
+    systems_raw = read.get(ctx, raw, "systems", "", what="at least one [[systems]] table")
     if not isinstance(systems_raw, list) or not systems_raw:
         raise ctx.error("systems", systems_raw, "at least one [[systems]] table is required")
     systems = []

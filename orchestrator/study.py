@@ -5,7 +5,7 @@ the exact frequency-domain values to compare with.
 Estimates
 ---------
 Each record is exactly one period of the generated road (see
-``scenario._one_period``), so its periodogram with a rectangular window has
+``scenario.one_period``), so its periodogram with a rectangular window has
 no leakage: that is the point estimate, one per seed, and the reported value
 is their mean. The interval is either across seeds (Student t on the per-seed
 values) or from batch means: every seed's record is cut into

@@ -400,7 +400,8 @@ class _bar:
 
 def system_at(spec: DesignSweepSpec, point: dict, scenario):
     """The base system with the point's values applied, and the design weights: (SystemSpec, weights)."""
-    from .scenario import _Context, _one_period
+    from .scenario import one_period
+    from .scenario_values import Context
 
     base = spec.system
     values = {section: {} for section in SECTIONS}
@@ -423,7 +424,7 @@ def system_at(spec: DesignSweepSpec, point: dict, scenario):
         road.update(values["road"])
         road_values.update(values["road"])
         if base.periodic:
-            road["ds"], road["length"] = _one_period(_Context(str(scenario.path)), scenario.simulation,
+            road["ds"], road["length"] = one_period(Context(str(scenario.path)), scenario.simulation,
                                                      road_values, "road", [])
             road_values.update(road)
     system = dataclasses.replace(base, vehicle_parameters=vehicle, vehicle_values=vehicle_values,
