@@ -25,7 +25,7 @@ from scipy import optimize
 from . import linear
 from .weighting import psd_weight
 
-__all__ = ["batch_criteria", "solve_batch", "solve_scalar", "pareto", "SOLVE_XTOL", "SWS_RTOL"]
+__all__ = ["batch_criteria", "solve_batch", "solve_scalar", "walk_and_solve", "pareto", "SOLVE_XTOL", "SWS_RTOL"]
 
 #: Tolerance on log10 of the solved parameter (a relative change of about 2e-6).
 SOLVE_XTOL = 1e-6
@@ -184,16 +184,24 @@ def solve_scalar(evaluate: Callable[[float], float], target: float, low: float, 
         return memo[log_x]
 
     lo, hi = math.log10(low), math.log10(high)
-    a = 0.5 * (lo + hi)
-    g_a = gap(a)
-    step = 1.0 if g_a > 0 else -1.0
+    log_x = walk_and_solve(gap, 0.5 * (lo + hi), lo, hi, xtol=SOLVE_XTOL * 10, rtol=1e-10)
+    return None if log_x is None else 10.0 ** log_x
+
+
+def walk_and_solve(gap: Callable[[float], float], start: float, lowest: float, highest: float,
+                   xtol: float = 1e-6, rtol: float = 4 * np.finfo(float).eps) -> float | None:
+    """u in [lowest, highest] with gap(u) = 0 for a gap that falls as u rises (u a log10):
+    walk a unit at a time from start, up while gap > 0 and down while it is not, until gap
+    changes sign, then Brent's method; None if the walk reaches an end first."""
+    a, g_a = start, gap(start)
+    step = 1.0 if g_a > 0.0 else -1.0
     while True:
-        b = min(max(a + step, lo), hi)
+        b = min(max(a + step, lowest), highest)
         if b == a:
             return None
         g_b = gap(b)
         if np.sign(g_b) != np.sign(g_a):
-            return 10.0 ** optimize.brentq(gap, min(a, b), max(a, b), xtol=SOLVE_XTOL * 10, rtol=1e-10)
+            return optimize.brentq(gap, min(a, b), max(a, b), xtol=xtol, rtol=rtol)
         a, g_a = b, g_b
 
 

@@ -59,7 +59,7 @@ import numpy as np
 import pandas as pd
 from scipy import interpolate, optimize
 
-from . import half_car, linear, preview, response, road_spectra, sweeps
+from . import contour, half_car, linear, preview, response, road_spectra, sweeps
 from .control import models as control_models
 from .control import sweep as control_sweep
 from .control.design import limited_state
@@ -783,21 +783,6 @@ class _Unusable(Exception):
     """A sweep point that gives no usable design; the message says why."""
 
 
-def _solve_log(gap, start: float, lowest: float, highest: float) -> float | None:
-    """x in [lowest, highest] with gap(x) = 0 for a gap that falls as x rises: walk a
-    decade at a time from start until gap changes sign, then brentq; None if it does not."""
-    a, g_a = start, gap(start)
-    step = 1.0 if g_a > 0.0 else -1.0
-    while True:
-        b = min(max(a + step, lowest), highest)
-        if b == a:
-            return None
-        g_b = gap(b)
-        if np.sign(g_b) != np.sign(g_a):
-            return optimize.brentq(gap, min(a, b), max(a, b), xtol=1e-6)
-        a, g_a = b, g_b
-
-
 def _passive_curve(spec: PassiveSweepSpec, scenario: Scenario) -> CurveResult:
     """For each Ks, the Cs giving the exact SWS, and the exact criteria there."""
     base, a = spec.system, scenario.analysis
@@ -813,7 +798,7 @@ def _passive_curve(spec: PassiveSweepSpec, scenario: Scenario) -> CurveResult:
         def gap(log_cs):
             return np.log(linear.rms(car(ks, 10.0**log_cs), road, V, "suspension_deflection", band=a.band) / spec.sws)
 
-        x = _solve_log(gap, np.log10(v["Cs"]), np.log10(max(low or 0.0, 1.0)), np.log10(high))
+        x = contour.walk_and_solve(gap, np.log10(v["Cs"]), np.log10(max(low or 0.0, 1.0)), np.log10(high))
         if x is None:
             rows.append({"Ks": ks, "Cs": np.nan, "acc": np.nan, "dtl": np.nan, "sws": np.nan,
                          "reason": f"no Cs in the FMU's range gives SWS = {spec.sws:g} m"})
@@ -834,7 +819,7 @@ def _weight_point(spec: WeightSweepSpec, value: float, scenario: Scenario) -> di
                 return np.log(_design_and_evaluate(spec, {**weights, "q2": 10.0**log_q2}, scenario)[2].sws / spec.sws)
 
             start = np.log10(100.0)
-            x = _solve_log(gap, start, start - _MAX_DECADES, start + _MAX_DECADES)
+            x = contour.walk_and_solve(gap, start, start - _MAX_DECADES, start + _MAX_DECADES)
             if x is None:
                 raise _Unusable(f"no q2 gives SWS = {spec.sws:g} m")
             weights["q2"] = 10.0**x
