@@ -37,6 +37,8 @@ __all__ = [
     "batch_means",
     "batch_mean_squares",
     "mean_square_interval",
+    "change_interval",
+    "describe_change_range",
 ]
 
 
@@ -218,3 +220,14 @@ def change_interval(subject_ms, reference_ms, confidence=0.95):
     se = np.sqrt(np.var(s - R * r, ddof=1) / s.size) / r.mean()
     t = stats.t.ppf(0.5 + confidence / 2.0, s.size - 1)
     return Interval(np.sqrt(R) - 1.0, np.sqrt(max(R - t * se, 0.0)) - 1.0, np.sqrt(R + t * se) - 1.0)
+
+
+def describe_change_range(limits) -> str:
+    """An expected relative change (low, high), as fractions, in words: "-25 ... -15 %",
+    "at most +0 %" (low = -inf), "at least -15 %" (high = inf)."""
+    lo, hi = limits
+    if np.isinf(lo):
+        return f"at most {100 * hi:+.0f} %"
+    if np.isinf(hi):
+        return f"at least {100 * lo:+.0f} %"
+    return f"{100 * lo:+.0f} ... {100 * hi:+.0f} %"

@@ -65,7 +65,7 @@ from .control import sweep as control_sweep
 from .control.design import limited_state
 from .control.models import FMU_SIGNALS
 from .criteria import (SCALE, Interval, batch_mean_squares, change_interval, confidence_interval, criteria,
-                       criteria_from_spectra, mean_square_interval)
+                       criteria_from_spectra, describe_change_range, mean_square_interval)
 from .errors import ConfigError, SimulationError
 from .master import simulate
 from .scenario import (CRITERIA, CRITERIA_OUTPUTS, WIRINGS, Claim, Comparison, PassiveSweepSpec, PreviewDesignSpec,
@@ -932,15 +932,6 @@ def _target_points(target: Target, result: StudyResult) -> pd.DataFrame:
                          "acc": frame["acc"].to_numpy(), "dtl": frame["dtl"].to_numpy()})
 
 
-def _expected(limits) -> str:
-    lo, hi = limits
-    if np.isinf(lo):
-        return f"at most {100 * hi:+.0f} %"
-    if np.isinf(hi):
-        return f"at least {100 * lo:+.0f} %"
-    return f"{100 * lo:+.0f} ... {100 * hi:+.0f} %"
-
-
 def _paired_changes(claim: Comparison, result: StudyResult, names) -> dict[str, Interval]:
     """Intervals on the changes from one system to another run on the same roads with the
     same batches (criteria.change_interval), where both are points with batch means."""
@@ -1004,7 +995,7 @@ def _compare(claim: Comparison, result: StudyResult) -> Finding:
         shown = (f"{100 * finite[0]:+.1f} %{shown_interval}" if len(finite) == 1 else
                  f"{100 * finite.min():+.1f} ... {100 * finite.max():+.1f} % ({np.count_nonzero(inside)} of "
                  f"{len(finite)} points inside)")
-        parts.append(f"{name}{equal_dtl if name == 'ACC' else ''} {shown}, expected {_expected(limits)}")
+        parts.append(f"{name}{equal_dtl if name == 'ACC' else ''} {shown}, expected {describe_change_range(limits)}")
     left_out = np.count_nonzero(~np.isfinite(changes["ACC"].to_numpy(dtype=float)))
     why = f"{claim.subject.label} against {claim.reference.label}: " + "; ".join(parts) + "."
     if left_out:

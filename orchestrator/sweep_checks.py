@@ -26,6 +26,7 @@ import numpy as np
 import pandas as pd
 
 from . import contour
+from .criteria import describe_change_range
 from .sweeps import TIE, DesignSweepResult, SweepCheck, _short, evaluate_point
 
 __all__ = ["check"]
@@ -62,15 +63,6 @@ def _paths(result: DesignSweepResult) -> list[str]:
 
 def _pct(x) -> str:
     return "n/a" if not np.isfinite(x) else f"{100 * x:+.1f} %"
-
-
-def _range_text(r) -> str:
-    lo, hi = r
-    if np.isinf(lo):
-        return f"at most {100 * hi:+.0f} %"
-    if np.isinf(hi):
-        return f"at least {100 * lo:+.0f} %"
-    return f"{100 * lo:+.0f} ... {100 * hi:+.0f} %"
 
 
 def _change(claim: SweepCheck, result: DesignSweepResult, scenario):
@@ -112,7 +104,7 @@ def _change(claim: SweepCheck, result: DesignSweepResult, scenario):
     for name, ok in inside.items():
         change = compared[f"{name} change (%)"].to_numpy() / 100
         shown = _pct(change[0]) if len(change) == 1 else f"{_pct(change.min())} ... {_pct(change.max())}"
-        parts.append(f"{name} {shown} (expected {_range_text(claim.acc if name == 'ACC' else claim.dtl)}; "
+        parts.append(f"{name} {shown} (expected {describe_change_range(claim.acc if name == 'ACC' else claim.dtl)}; "
                      f"{np.count_nonzero(ok)} of {len(ok)} inside)")
     why = (f"{len(compared)} point(s) with {_where(claim.at)} against the same with {_where(claim.reference)}: "
            + "; ".join(parts) + ".")
