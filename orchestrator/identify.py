@@ -58,7 +58,6 @@ a 5 ms step give G about 5-10 % high; at 2 ms the bias is gone).
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -66,6 +65,7 @@ import numpy as np
 from scipy import optimize, signal, stats
 
 from . import linear
+from . import scenario_values as read
 from .errors import ConfigError
 from .measurements import SIGNALS, Measurements
 from .road_spectra import SingleSlope
@@ -552,14 +552,7 @@ def read_rms(path, vehicle_pairs=(), arm_position=None, n_co=None) -> RmsData:
     (``--vehicle``) override the file's car, a run's own ``vehicle`` overrides both."""
     path = Path(path)
     file = str(path)
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"{file}: no such rms-values file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{file}: cannot be read ({exc})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{file}: not valid TOML: {exc}") from None
+    raw = read.toml_file(path, "rms-values file")
 
     def fail(key, value, allowed):
         shown = f" = {value!r}" if value is not None else ""

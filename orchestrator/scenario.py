@@ -902,14 +902,7 @@ def load(path, overrides=(), fmu_dir: Path = FMU_DIR) -> Scenario:
     """
     path = Path(path)
     file = str(path)
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"{file}: no such scenario file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{file}: cannot be read ({exc})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{file}: not valid TOML: {exc}") from None
+    raw = read.toml_file(path, "scenario file")
 
     applied = [_apply_override(raw, *parse_override(text)) for text in overrides]
     ctx = read.Context(file, applied)

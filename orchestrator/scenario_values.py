@@ -7,14 +7,29 @@ from __future__ import annotations
 import json
 import math
 import re
+import tomllib
+from pathlib import Path
 
 from .errors import ConfigError
 from .system import did_you_mean
 
-__all__ = ["REQUIRED", "Context", "show", "keys", "join", "get", "number", "integer", "string", "positive",
+__all__ = ["toml_file", "REQUIRED", "Context", "show", "keys", "join", "get", "number", "integer", "string", "positive",
            "value_range", "points", "choice", "multiple", "file_name"]
 
 REQUIRED = object()
+
+
+def toml_file(path: Path, what: str) -> dict:
+    """The TOML file's tables; a missing, unreadable or invalid file is one ConfigError line
+    naming it (`what` says what it should be, e.g. "scenario file")."""
+    try:
+        return tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such {what}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: cannot be read ({exc})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
 
 
 # --------------------------------------------------------------- error context
