@@ -44,7 +44,7 @@ def timed(fn, runs: int) -> tuple[float, list[float]]:
 
 
 def report(name: str, warmup: float, times: list[float], budget: float | None = None) -> None:
-    line = (f"{name:<44} median {statistics.median(times):9.1f} ms  min {min(times):9.1f}  "
+    line = (f"{name:<48} median {statistics.median(times):9.1f} ms  min {min(times):9.1f}  "
             f"max {max(times):9.1f}  (n = {len(times)}, warm-up {warmup:.1f} ms)")
     if budget is not None:
         line += f"  median under {budget:g} ms: {'yes' if statistics.median(times) < budget else 'NO'}"

@@ -21,36 +21,18 @@ products; OPENBLAS_NUM_THREADS=1 gives steadier figures.
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # run from anywhere without installing
 
+from bench_design import report, timed  # noqa: E402 (this folder: the same timing and line format)
 from orchestrator.control import half_car as ch  # noqa: E402
+from orchestrator.scenario import thesis_tables  # noqa: E402
 
-K_AC = np.array([[-18.58, 0.0, -0.84, 3.60, 0.0, 0.0], [-0.63, -22.90, 0.45, -1.38, -0.60, 4.89]])
-
-
-def timed(fn, runs: int) -> tuple[float, list[float]]:
-    """(warm-up ms, ms of each of `runs` further calls)."""
-    t0 = time.perf_counter()
-    fn()
-    warmup = 1e3 * (time.perf_counter() - t0)
-    times = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        fn()
-        times.append(1e3 * (time.perf_counter() - t0))
-    return warmup, times
-
-
-def report(name: str, warmup: float, times: list[float]) -> None:
-    print(f"{name:<48} median {statistics.median(times):9.1f} ms  min {min(times):9.1f}  "
-          f"max {max(times):9.1f}  (n = {len(times)}, warm-up {warmup:.1f} ms)", flush=True)
+K_AC = np.array(thesis_tables()["eq7.49.K_AC"]["K"])  # eq 7.49 as printed
 
 
 def k_au():
