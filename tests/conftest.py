@@ -8,11 +8,23 @@ from pathlib import Path
 import pytest
 from fmpy import extract, read_model_description
 
+from orchestrator.errors import ConfigError
 from orchestrator.fmu import FmuInstance
 
 ROOT = Path(__file__).resolve().parent.parent
 FMU_DIR = ROOT / "fmus"
 MODEL_NAMES = sorted(p.parent.name for p in (ROOT / "models").glob("*/variables.toml"))
+
+
+def scenario_error(path, overrides=()) -> str:
+    """The one-line ConfigError message loading the scenario (with --set overrides) must give."""
+    from orchestrator import scenario
+
+    with pytest.raises(ConfigError) as info:
+        scenario.load(path, overrides)
+    message = str(info.value)
+    assert "\n" not in message
+    return message
 
 
 def fmu_path(name: str) -> Path:

@@ -8,9 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from conftest import ROOT, fmu_path
+from conftest import ROOT, fmu_path, scenario_error
 from orchestrator import scenario
-from orchestrator.errors import ConfigError
 
 MINIMAL = ROOT / "tests" / "scenarios" / "minimal.toml"
 
@@ -27,14 +26,6 @@ def variant(tmp_path: Path, old: str, new: str) -> Path:
     path = tmp_path / "bad.toml"
     path.write_text(text.replace(old, new, 1))
     return path
-
-
-def error(path, overrides=()) -> str:
-    with pytest.raises(ConfigError) as info:
-        scenario.load(path, overrides)
-    message = str(info.value)
-    assert "\n" not in message
-    return message
 
 
 # --------------------------------------------------------------- valid files
@@ -137,23 +128,23 @@ def test_override_values_are_toml_else_strings(text, expected):
 ])
 def test_mistake_in_file(tmp_path, old, new, starts, mentions):
     path = variant(tmp_path, old, new)
-    message = error(path)
+    message = scenario_error(path)
     assert message.startswith(f"{path}: {starts}"), message
     assert mentions in message, message
 
 
 def test_seeds_interval_needs_two_seeds(tmp_path):
-    message = error(variant(tmp_path, "seeds = [1, 2]", "seeds = [1]"), ["analysis.ci=seeds"])
+    message = scenario_error(variant(tmp_path, "seeds = [1, 2]", "seeds = [1]"), ["analysis.ci=seeds"])
     assert message.startswith('--set: analysis.ci = "seeds"') and "at least two" in message
 
 
 def test_not_toml(tmp_path):
     path = variant(tmp_path, "duration = 40.96", "duration = ")
-    assert error(path).startswith(f"{path}: not valid TOML: ")
+    assert scenario_error(path).startswith(f"{path}: not valid TOML: ")
 
 
 def test_missing_file(tmp_path):
-    assert error(tmp_path / "nope.toml") == f"{tmp_path / 'nope.toml'}: no such scenario file"
+    assert scenario_error(tmp_path / "nope.toml") == f"{tmp_path / 'nope.toml'}: no such scenario file"
 
 
 @pytest.mark.parametrize("override, starts, mentions", [
@@ -168,6 +159,6 @@ def test_missing_file(tmp_path):
     ("systems.passive.parameters.Css=2", "--set: systems[0].parameters.Css = 2", "did you mean Cs"),
 ])
 def test_mistake_in_override(override, starts, mentions):
-    message = error(MINIMAL, [override])
+    message = scenario_error(MINIMAL, [override])
     assert message.startswith(starts), message
     assert mentions in message, message

@@ -13,9 +13,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from conftest import ROOT, fmu_path
+from conftest import ROOT, fmu_path, scenario_error
 from orchestrator import scenario, study
-from orchestrator.errors import ConfigError
 
 SCENARIOS = ROOT / "scenarios"
 #: 2 seeds of 20 s instead of 5 of 100 s: the interval from the seeds, since
@@ -123,9 +122,7 @@ def test_weights_sweep_solves_q2_for_the_workspace(tmp_path):
     ("report.reference=pasive", 'report.reference = "pasive": the name of a system is required (did you mean passive'),
 ])
 def test_new_keys_mistakes_are_one_line(override, message):
-    with pytest.raises(ConfigError) as info:
-        scenario.load(SCENARIOS / "condB.toml", [override])
-    assert message in str(info.value) and "\n" not in str(info.value)
+    assert message in scenario_error(SCENARIOS / "condB.toml", [override])
 
 
 @pytest.mark.parametrize("override, message", [
@@ -136,6 +133,4 @@ def test_new_keys_mistakes_are_one_line(override, message):
     ("claims[0].reference=active.thompson", 'sweep active has no curve "thompson"; its curves: limited'),
 ])
 def test_claim_mistakes_are_one_line(override, message):
-    with pytest.raises(ConfigError) as info:
-        scenario.load(SCENARIOS / "ch5.toml", [override])
-    assert message in str(info.value) and "\n" not in str(info.value)
+    assert message in scenario_error(SCENARIOS / "ch5.toml", [override])

@@ -17,9 +17,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from conftest import ROOT, fmu_path
+from conftest import ROOT, fmu_path, scenario_error
 from orchestrator import linear, road_spectra, scenario, study, sweeps
-from orchestrator.errors import ConfigError
 
 HEAD = """
 title = "test sweeps"
@@ -69,14 +68,6 @@ def write(tmp_path: Path, body: str, duration=20.48, step=0.002, name="s.toml") 
     return path
 
 
-def error(path, overrides=()) -> str:
-    with pytest.raises(ConfigError) as info:
-        scenario.load(path, overrides)
-    message = str(info.value)
-    assert "\n" not in message
-    return message
-
-
 # ------------------------------------------------------------------ schema
 
 @pytest.mark.parametrize("sweep, expected", [
@@ -105,7 +96,7 @@ def error(path, overrides=()) -> str:
      'at = { "parameters.Ks" = 1e4 }\nrtol = 0.01', "give parameters.d too"),
 ])
 def test_sweep_mistakes_are_one_line(tmp_path, sweep, expected):
-    message = error(write(tmp_path, f'\n[[sweeps]]\nname = "s"\n{sweep}\n'))
+    message = scenario_error(write(tmp_path, f'\n[[sweeps]]\nname = "s"\n{sweep}\n'))
     assert message.startswith(str(tmp_path / "s.toml")) and "sweeps[0]" in message, message
     assert expected in message, message
 
@@ -124,7 +115,7 @@ acc = [-1.0, 1.0]
     assert len(spec.cases) == 6 and spec.curve_names == ("C_hard=1320", "C_hard=2380")
     bad = path.read_text().replace('subject = "grid.C_hard=2380"', 'subject = "grid.C_hard=99"')
     path.write_text(bad)
-    assert "its curves: C_hard=1320, C_hard=2380" in error(path)
+    assert "its curves: C_hard=1320, C_hard=2380" in scenario_error(path)
 
 
 # ---------------------------------------------------------- evaluations
