@@ -39,7 +39,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import linear, pade
-from .criteria import Criteria
+from .criteria import SCALE, Criteria
 from .linear import StateSpace
 from .spectra import DEFAULT_BAND
 from .weighting import psd_weight
@@ -425,5 +425,6 @@ def criteria(system, road, V, wheelbase=WHEELBASE, f_band=DEFAULT_BAND, weightin
         return np.array([S[n] * (W if n.endswith("body_acceleration") else 1.0) for n in names])
 
     ms = linear.band_integral(psd, band=f_band, weighting=None, per_decade=per_decade)
-    return HalfCarCriteria(*(Criteria(float(np.sqrt(ms[3 * i])), float(np.sqrt(ms[3 * i + 1])) * 1e-3,
-                                      float(np.sqrt(ms[3 * i + 2]))) for i in range(len(ENDS))))
+    scale = [SCALE[c] for c in ("ACC", "DTL", "SWS")]
+    return HalfCarCriteria(*(Criteria(*(float(k * np.sqrt(m)) for k, m in zip(scale, ms[3 * i:3 * i + 3])))
+                             for i in range(len(ENDS))))

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .criteria import Criteria
+from .criteria import SCALE, Criteria
 from .spectra import DEFAULT_BAND
 from .weighting import psd_weight
 
@@ -328,7 +328,7 @@ def criteria(system, road, V, f_band=DEFAULT_BAND, weighting="table2.2", per_dec
     kw = dict(band=f_band, per_decade=per_decade)
     return Criteria(
         rms(system, road, V, "body_acc", weighting=weighting, **kw),
-        rms(system, road, V, "tyre_load", **kw) * 1e-3,
+        rms(system, road, V, "tyre_load", **kw) * SCALE["DTL"],
         rms(system, road, V, "suspension_deflection", **kw),
     )
 
