@@ -12,8 +12,9 @@
                                   [--fit G,p[,Ct,Mb...]] [--arm-position R] [--out DIR] [--write-scenario PATH]
     python -m orchestrator identify-road --rms VALUES.toml [--vehicle KEY=VALUE ...] [--fit ...] [--out DIR]
 
-Exit status: 0 done, 1 an FMU failed (SimulationError), 2 a user mistake
-(ConfigError or bad arguments). Errors are one line on stderr, no traceback.
+Exit status: 0 done, 1 an FMU failed (SimulationError) or a design has no
+stabilising optimum (NoSolutionError), 2 a user mistake (ConfigError or bad
+arguments). Errors are one line on stderr, no traceback.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import os
 import sys
 from pathlib import Path
 
-from .errors import ConfigError, SimulationError
+from .errors import ConfigError, NoSolutionError, SimulationError
 
 #: The road model each law can be designed on; the first is the default.
 #: Thompson's law (and the sub-optimal one built from its gains) is the Riccati
@@ -341,10 +342,9 @@ def _design(args) -> None:
         grad_norm = float(math.hypot(*grad)) if math.isfinite(J) else math.nan
     where = f"--law {args.law} --q1 {args.q1:g} --q2 {args.q2:g} --rho {args.rho:g} --road {road}"
     if not result.converged:
-        raise ConfigError(f"{where}: the gradient search did not converge in {result.iterations} iterations "
-                          f"(|dJ/dK| = {result.grad_norm:.3g}); no gains written")
+        raise NoSolutionError(f"{where}: {result.failure}; no gains written")
     if not math.isfinite(J) or max(e.real for e in result.eigenvalues) >= 0:
-        raise ConfigError(f"{where}: the closed loop is unstable; no gains written")
+        raise NoSolutionError(f"{where}: the closed loop is unstable; no gains written")
     gains = dict(zip(models.LAWS[args.law], map(float, result.gains)))
     state_feedback = models.to_state_feedback(args.law, result.gains)
     text = json.dumps({
@@ -386,7 +386,8 @@ def _design_half_car(args) -> None:
     model = design.design_model(args.car, args.road, V=args.V, alpha=args.alpha, order=order, approximation=kind)
     weights = dict(q_tyre=args.q_tyre, q_suspension=args.q_suspension, q_body=args.q_body, rho=args.rho)
     held = design.FRONT_ON_REAR if args.hold_front_on_rear else None
-    where = f"--car {args.car} --road {args.road} --q-tyre {args.q_tyre:g} --q-suspension {args.q_suspension:g}"
+    where = (f"--car {args.car} --road {args.road}{f' --pade {args.pade}' if args.road == 'pade' else ''} "
+             f"--q-tyre {args.q_tyre:g} --q-suspension {args.q_suspension:g}")
     try:
         if args.road == "exact":
             result = design.exact_delay_design(model, held=design.FRONT_ON_REAR & bool(held is not None),
@@ -396,11 +397,12 @@ def _design_half_car(args) -> None:
     except (ValueError, ArithmeticError) as exc:
         raise ConfigError(f"{where}: no design ({exc})") from None
     if not result.converged:
-        raise ConfigError(f"{where}: the gradient search did not converge in {result.iterations} iterations "
-                          f"(|dJ/dK| = {result.grad_norm:.3g}); no gains written")
+        hint = ("; eq 7.49 holds the front law's gains on rear measurements at zero (--hold-front-on-rear)"
+                if args.road != "uncorrelated" and held is None else "")
+        raise NoSolutionError(f"{where}: {result.failure}; no gains written{hint}")
     exact = design.design_model(args.car, "exact", V=args.V, alpha=args.alpha)
-    J_exact, _, _ = design.exact_delay_index(exact, result.K, q=design.weights(exact, args.q_tyre, args.q_suspension,
-                                                                              args.q_body), rho=args.rho)
+    J_exact = design.exact_delay_index(exact, result.K, q=design.weights(exact, args.q_tyre, args.q_suspension,
+                                                                         args.q_body), rho=args.rho).J
     K = half_car.active_minus_spring(result.K) if args.minus_spring else result.K
     parameters = half_car.controller_parameters(K)
     text = json.dumps({
@@ -490,7 +492,7 @@ def main(argv=None) -> int:
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    except SimulationError as exc:
+    except (SimulationError, NoSolutionError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

@@ -1,9 +1,10 @@
-"""The two ways a run can fail, told apart so the command line can answer each
-properly: a user mistake (exit status 2) or a failing FMU (exit status 1)."""
+"""The ways a run can fail, told apart so the command line can answer each
+properly: a user mistake (exit status 2), a failing FMU or a request whose answer
+does not exist (exit status 1)."""
 
 from __future__ import annotations
 
-__all__ = ["ConfigError", "SimulationError"]
+__all__ = ["ConfigError", "SimulationError", "NoSolutionError"]
 
 
 class ConfigError(Exception):
@@ -14,3 +15,8 @@ class ConfigError(Exception):
 class SimulationError(Exception):
     """An FMU failed during a simulation; the message includes the error
     lines the FMU logged, so the user sees why without rerunning."""
+
+
+class NoSolutionError(Exception):
+    """A well-formed request with no answer, e.g. a design whose index has no
+    stabilising optimum; the message is one line with the evidence."""

@@ -136,12 +136,22 @@ def test_into_warns_when_the_car_is_not_the_design_model(capsys, ch4):
      "error: --road integrated: the full law is designed on filtered white noise"),
     (["--law", "thompson", "--q1", "750", "--q2", "75", "--road", "filtered"], "--law full"),
     (["--law", "limited", "--q1", "1e6", "--q2", "1"], "no design (start gains"),  # no stabilising start
-    (["--law", "limited", "--q1", "1e5", "--q2", "111.478"], "the gradient search did not converge"),
     (["--law", "limited", "--q1", "750", "--q2", "75", "--system", ACTIVE], "error: --into and --system: give both"),
 ])
 def test_bad_options_are_one_line_exit_2(capsys, args, message):
     line = one_error_line(*design(capsys, *args))
     assert message in line, line
+
+
+def test_no_stabilising_optimum_is_said_with_its_evidence_exit_1(capsys):
+    """Weighted this far toward road holding, the limited-state index falls on as the gains
+    grow without bound: there is no optimum to print, and the line gives the evidence."""
+    status, out, err = design(capsys, "--law", "limited", "--q1", "1e5", "--q2", "111.478")
+    assert status == 1 and not out and len(err) == 1
+    assert err[0].startswith("error: --law limited --q1 100000 --q2 111.478 --rho 1 --road filtered: "
+                             "no stabilising optimum found in ")
+    for evidence in ("best stable J = ", "|dJ/dK| = ", "spectral abscissa -", "times the start's"):
+        assert evidence in err[0]
 
 
 @pytest.mark.parametrize("system, message", [

@@ -16,6 +16,7 @@ from scipy import interpolate, linalg
 from orchestrator import road_spectra
 from orchestrator.control import design as qdesign
 from orchestrator.control import half_car as ch
+from orchestrator.control.search import stable_search
 
 THESIS = tomllib.loads((Path(__file__).resolve().parents[1] / "orchestrator" / "data"
                         / "thesis_tables.toml").read_text())
@@ -110,7 +111,7 @@ def test_exact_delay_index_is_the_closed_form(exact):
     J = b_f' Wo b_f + b_r' Wo b_r + 2 b_f' expm(A_cl' tau) Wo b_r (Wo the observability Gramian of Q_cl)."""
     q = ch.weights(exact, **AC_WEIGHTS)
     for K in (K_AU, K_AC):
-        J, _, _ = ch.exact_delay_index(exact, K, q=q)
+        J = ch.exact_delay_index(exact, K, q=q).J
         A = exact.A - exact.B @ K @ exact.M
         Q = exact.D.T @ np.diag(q) @ exact.D + exact.M.T @ K.T @ K @ exact.M
         Wo = qdesign.lyap(A.T, Q)
@@ -149,9 +150,9 @@ def test_k_au_design(au, uncorrelated):
     K0[1, 3] = 0.0549
     free = np.ones((2, 6), dtype=bool)
     free[1, 3] = False
-    held = qdesign.gradient_search(lambda K: qdesign.quadratic_index(uncorrelated.A, uncorrelated.B, W, Qx,
-                                                                     np.eye(2), uncorrelated.M, K),
-                                   K0, free=free, gtol=1e-9, newton=10)
+    held = stable_search(lambda K: qdesign.quadratic_index(uncorrelated.A, uncorrelated.B, W, Qx, np.eye(2),
+                                                           uncorrelated.M, K), K0, free=free)
+    assert held.converged
     assert 0 < held.J / au.J - 1 < 1e-8
     # the printed K_AU itself is within 1e-5 of the optimum
     assert 0 < ch.performance_index(uncorrelated, K_AU, 4700, 300)[0] / au.J - 1 < 1e-5

@@ -14,13 +14,14 @@ intensity; J scales with the intensity and the optimal gains do not.
     K1..K4 of 4.24), for a filtered road on all five states (K0..K4, 4.36).
 ``limited_state``
     ``u = -K_L M x_a`` by gradient search (4.27-4.34): Lyapunov equations
-    for Wc and Wo, the analytic gradient, BFGS with every unstable trial
-    gain rejected.
+    for Wc and Wo, the analytic gradient, and the stabilising trust-region
+    Newton search of ``orchestrator.control.search``.
 
 The machinery is not specific to the quarter car: ``quadratic_index`` is
-(4.33-4.34) for any gain matrix K (several inputs) and ``gradient_search``
-minimises any index of a gain matrix, optionally holding chosen gains fixed;
-the half car of chapter 7 (``orchestrator.control.half_car``) uses both.
+(4.33-4.34) for any gain matrix K (several inputs) and
+``search.stable_search`` minimises any index of a gain matrix, optionally
+holding chosen gains fixed; the half car of chapter 7
+(``orchestrator.control.half_car``) uses both.
 """
 
 from __future__ import annotations
@@ -28,12 +29,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import linalg, optimize
+from scipy import linalg
+from scipy.linalg import lapack
 
 from .models import DesignModel, design_coordinates
+from .search import IndexValue, stable_search
 
-__all__ = ["Design", "Search", "lqr", "lyap", "quadratic_index", "gradient_search", "performance_index",
-           "lqr_full_state", "limited_state"]
+__all__ = ["Design", "lqr", "lyap", "quadratic_index", "performance_index", "lqr_full_state", "limited_state"]
 
 
 @dataclass(frozen=True)
@@ -54,8 +56,9 @@ class Design:
     grad_norm : float
         2-norm of dJ/dK_L at ``gains`` (eq 4.34), in J per gain unit.
     iterations : int
-        Gradient-search iterations (0 for a Riccati solution).
+        Search iterations (0 for a Riccati solution).
     converged : bool
+        The search reached a stabilising minimum (always for a Riccati solution).
     eigenvalues : ndarray
         Closed-loop eigenvalues in the design coordinates, 1/s.
     q1, q2, rho : float
@@ -64,6 +67,8 @@ class Design:
         Riccati solution (full-state designs only).
     q3 : float
         Weight on body acceleration (semi-active design model only).
+    failure : str
+        Why no stabilising optimum was found, with the evidence (``""`` when converged).
     """
 
     law: str
@@ -79,6 +84,7 @@ class Design:
     rho: float
     P: np.ndarray | None = None
     q3: float = 0.0
+    failure: str = ""
 
 
 def lqr(A, B, Q, R):
@@ -99,9 +105,27 @@ def lqr(A, B, Q, R):
     return K, P, np.linalg.eigvals(A - B @ K)
 
 
+class _Lyapunov:
+    """``A X + X A^T + C = 0`` (and the adjoint ``A^T X + X A + C = 0``) for one stable A
+    and many C, from one real Schur form of A (Bartels-Stewart): the index, its
+    gradient and every column of its Hessian share it."""
+
+    def __init__(self, A):
+        self.T, self.U = linalg.schur(np.asarray(A, dtype=float), output="real")
+
+    def solve(self, C, adjoint=False):
+        U = self.U
+        trana, tranb = ("T", "N") if adjoint else ("N", "T")
+        Y, scale, info = lapack.dtrsyl(self.T, self.T, -(U.T @ C @ U), trana=trana, tranb=tranb)
+        if info < 0:
+            raise ArithmeticError(f"dtrsyl: argument {-info} is illegal")
+        X = U @ (Y / scale) @ U.T
+        return (X + X.T) / 2.0
+
+
 def lyap(A, Q):
     """Solution X of ``A X + X A^T + Q = 0`` (note the sign, as in 4.30-4.31)."""
-    return linalg.solve_continuous_lyapunov(A, -Q)
+    return _Lyapunov(A).solve(np.asarray(Q, dtype=float))
 
 
 def _weights(dc, q1, q2, q3, rho):
@@ -112,11 +136,13 @@ def _weights(dc, q1, q2, q3, rho):
     return dc.D.T @ np.diag(q) @ dc.D, np.atleast_2d(float(rho))
 
 
-def quadratic_index(A, B, W, Qx, R, Md, K):
-    """J (4.33), dJ/dK (4.34) and closed-loop eigenvalues of ``u = -K Md x``.
+def quadratic_index(A, B, W, Qx, R, Md, K) -> IndexValue:
+    """J (4.33), dJ/dK (4.34), closed-loop eigenvalues and the Hessian of ``u = -K Md x``.
 
     ``x' = A x + B u + noise`` with noise covariance (intensity) matrix W,
-    ``J = E[x^T Qx x + u^T R u]`` in the steady state.
+    ``J = E[x^T Qx x + u^T R u]`` in the steady state.  Along a direction dK the
+    gradient changes by the derivative of 4.34 with ``dWc``, ``dWo`` from the
+    differentiated Lyapunov equations 4.30-4.31 (two more solves).
 
     Parameters
     ----------
@@ -131,28 +157,37 @@ def quadratic_index(A, B, W, Qx, R, Md, K):
 
     Returns
     -------
-    J : float
-        ``inf`` when the closed loop is unstable.
-    grad : ndarray (m, nm)
-        dJ/dK (NaN when unstable).
-    eig : ndarray (n,)
-        Closed-loop eigenvalues.
+    IndexValue
+        ``J`` is ``inf`` (grad NaN, no curvature) when the closed loop is unstable.
     """
     A_cl = A - B @ K @ Md                            # (4.32)
     if not np.all(np.isfinite(A_cl)):                # a trial step of a search can overflow
-        return np.inf, np.full(K.shape, np.nan), np.full(A.shape[0], np.nan)
+        return IndexValue(np.inf, np.full(K.shape, np.nan), np.full(A.shape[0], np.nan), None)
     eig = np.linalg.eigvals(A_cl)
     if np.max(eig.real) >= 0.0:
-        return np.inf, np.full(K.shape, np.nan), eig
+        return IndexValue(np.inf, np.full(K.shape, np.nan), eig, None)
     Q_cl = Qx + Md.T @ K.T @ R @ K @ Md
-    Wc = lyap(A_cl, W)                               # (4.30)
-    Wo = lyap(A_cl.T, Q_cl)                          # (4.31)
+    lyapunov = _Lyapunov(A_cl)
+    Wc = lyapunov.solve(W)                           # (4.30)
+    Wo = lyapunov.solve(Q_cl, adjoint=True)          # (4.31)
     J = float(np.trace(Wc @ Q_cl))
     grad = 2.0 * (R @ K @ Md @ Wc @ Md.T - B.T @ Wo @ Wc @ Md.T)
-    return J, grad, eig
+
+    def along(dK):
+        dA = -B @ dK @ Md
+        dQ = Md.T @ (dK.T @ R @ K + K.T @ R @ dK) @ Md
+        dWc = lyapunov.solve(dA @ Wc + Wc @ dA.T)
+        dWo = lyapunov.solve(dA.T @ Wo + Wo @ dA + dQ, adjoint=True)
+        return 2.0 * (R @ (dK @ Md @ Wc + K @ Md @ dWc) @ Md.T - B.T @ (dWo @ Wc + Wo @ dWc) @ Md.T)
+
+    def curvature(dK):
+        dK = np.asarray(dK, dtype=float)
+        return np.reshape([along(d) for d in dK.reshape(-1, *K.shape)], dK.shape)
+
+    return IndexValue(J, grad, eig, curvature)
 
 
-def _index(dc, Md, Qx, R, V, K):
+def _index(dc, Md, Qx, R, V, K) -> IndexValue:
     """``quadratic_index`` of the model in design coordinates."""
     return quadratic_index(dc.A, dc.B, V, Qx, R, Md, K)
 
@@ -183,8 +218,8 @@ def performance_index(model: DesignModel, gains, M="limited", q1=750.0, q2=75.0,
     dc = design_coordinates(model)
     Qx, R = _weights(dc, q1, q2, q3, rho)
     K = np.atleast_2d(np.asarray(gains, dtype=float))
-    J, grad, _ = _index(dc, dc.measurements(M), Qx, R, intensity * dc.Bw @ dc.Bw.T, K)
-    return J, grad.ravel()
+    at = _index(dc, dc.measurements(M), Qx, R, intensity * dc.Bw @ dc.Bw.T, K)
+    return at.J, at.grad.ravel()
 
 
 def lqr_full_state(model: DesignModel, q1, q2, rho=1.0, intensity=1.0, q3=0.0):
@@ -210,14 +245,14 @@ def lqr_full_state(model: DesignModel, q1, q2, rho=1.0, intensity=1.0, q3=0.0):
     Qx, R = _weights(dc, q1, q2, q3, rho)
     K, P, eig = lqr(dc.A, dc.B, Qx, R)
     Md = np.eye(dc.A.shape[0])
-    J, grad, _ = _index(dc, Md, Qx, R, intensity * dc.Bw @ dc.Bw.T, K)
+    at = _index(dc, Md, Qx, R, intensity * dc.Bw @ dc.Bw.T, K)
     law = "thompson" if model.road == "integrated" else "full"
-    return Design(law=law, gains=K.ravel(), K=(K @ dc.T).ravel(), J=J, grad_norm=float(np.linalg.norm(grad)),
+    return Design(law=law, gains=K.ravel(), K=(K @ dc.T).ravel(), J=at.J, grad_norm=float(np.linalg.norm(at.grad)),
                   iterations=0, converged=True, eigenvalues=eig, q1=q1, q2=q2, rho=rho, P=P, q3=q3)
 
 
 def limited_state(model: DesignModel, M="limited", q1=750.0, q2=75.0, rho=1.0, K0=None, intensity=1.0,
-                  gtol=1e-5, max_iter=500, max_restarts=20, q3=0.0):
+                  xtol=1e-7, max_iter=100, q3=0.0):
     """Limited-state law ``u = -K_L M x_a`` by gradient search (4.27-4.34).
 
     Parameters
@@ -235,20 +270,15 @@ def limited_state(model: DesignModel, M="limited", q1=750.0, q2=75.0, rho=1.0, K
         measurements by least squares (``K_L M ~= K``).
     intensity : float
         White-noise intensity, only scales ``J``.
-    gtol : float
-        Converged when every ``|dJ/dK_i| |K_i| / J`` is below ``gtol``.  The
-        search itself goes on as far as the precision of J allows (about
-        1e-13 relative, a floor of 1e-7..1e-6 on that measure).
-    max_iter : int
-        BFGS iterations in all.
-    max_restarts : int
-        Fresh BFGS runs from where the last one stopped short.
+    xtol, max_iter
+        As for ``search.stable_search``: converged when the Newton step is
+        below ``xtol`` relative to the gains.
 
     Returns
     -------
     Design
-        ``converged`` is False if BFGS stopped short of ``gtol`` (the best
-        stable iterate is still returned).
+        ``converged`` is False where no stabilising minimum was found
+        (``failure`` says why; the best stable point is still returned).
 
     Raises
     ------
@@ -263,181 +293,14 @@ def limited_state(model: DesignModel, M="limited", q1=750.0, q2=75.0, rho=1.0, K
         K_full, _, _ = lqr(dc.A, dc.B, Qx, R)
         K0 = K_full @ np.linalg.pinv(Md)
     k0 = np.asarray(K0, dtype=float).ravel()
-    J0, _, eig0 = _index(dc, Md, Qx, R, V, k0[None, :])
+    start = _index(dc, Md, Qx, R, V, k0[None, :])
+    J0, eig0 = start.J, start.eigenvalues
     if not np.isfinite(J0):
         raise ValueError(f"start gains {k0} do not stabilise the closed loop "
                          f"(eigenvalue {eig0[np.argmax(eig0.real)]:.4g}); give a stabilising K0")
-    res = gradient_search(lambda K: _index(dc, Md, Qx, R, V, K), k0[None, :], gtol=gtol, max_iter=max_iter,
-                          max_restarts=max_restarts)
+    res = stable_search(lambda K: _index(dc, Md, Qx, R, V, K), k0[None, :], xtol=xtol, max_iter=max_iter)
     k = res.K.ravel()
     law = M if isinstance(M, str) else "custom"
     return Design(law=law, gains=k, K=(k @ Md @ dc.T).ravel(), J=res.J, grad_norm=res.grad_norm,
                   iterations=res.iterations, converged=res.converged, eigenvalues=res.eigenvalues, q1=q1, q2=q2,
-                  rho=rho, q3=q3)
-
-
-@dataclass(frozen=True)
-class Search:
-    """Result of ``gradient_search``.
-
-    Attributes
-    ----------
-    K : ndarray (m, nm)
-        Gains at the end of the search (held gains as given).
-    J : float
-        Index there.
-    grad : ndarray (m, nm)
-        dJ/dK there (held gains included; they are not searched).
-    grad_norm : float
-        2-norm of the gradient over the free gains.
-    iterations : int
-        BFGS iterations in all.
-    converged : bool
-        Every free gain's ``|dJ/dK_i| max(|K_i|, 1e-3 max|K|) / J`` is below gtol.
-    eigenvalues : ndarray
-        Closed-loop eigenvalues from the index function.
-    """
-
-    K: np.ndarray
-    J: float
-    grad: np.ndarray
-    grad_norm: float
-    iterations: int
-    converged: bool
-    eigenvalues: np.ndarray
-
-
-def gradient_search(index, K0, free=None, gtol=1e-5, max_iter=500, max_restarts=20, newton=0):
-    """Minimise an index of a gain matrix over its free gains by BFGS.
-
-    Parameters
-    ----------
-    index : callable
-        ``index(K) -> (J, dJ/dK, eigenvalues)`` for a gain matrix K of K0's
-        shape; ``J = inf`` marks an unstable (rejected) trial point.
-    K0 : array_like (m, nm)
-        Stabilising start gains.
-    free : array_like of bool (m, nm), optional
-        Gains to search; the others are held at their K0 values (e.g. 0).
-        Default all.
-    gtol : float
-        Converged when every free ``|dJ/dK_i| s_i / J`` is below ``gtol``,
-        ``s_i = max(|K_i|, 1e-3 max|K|)`` (the relative change of J per
-        relative change of a gain).  The search itself goes on as far as the
-        precision of J allows.
-    max_iter : int
-        BFGS iterations in all.
-    max_restarts : int
-        Fresh BFGS runs from where the last one stopped short.
-    newton : int
-        Newton steps after BFGS (0: none), on a Hessian from central
-        differences of the analytic gradient (2 evaluations per free gain),
-        each step halved until J decreases (or, within J's rounding, the
-        gradient halves).  For ill-conditioned indices
-        (the half car's nearly decoupled cross gains), where BFGS stalls
-        along flat directions well short of the minimum.
-
-    Returns
-    -------
-    Search
-
-    Raises
-    ------
-    ValueError
-        If K0 does not stabilise the closed loop.
-    """
-    K0 = np.atleast_2d(np.asarray(K0, dtype=float))
-    free = np.ones(K0.shape, dtype=bool) if free is None else np.broadcast_to(np.asarray(free, dtype=bool), K0.shape)
-    if not free.any():
-        raise ValueError("no free gains to search")
-
-    def full(k):
-        K = K0.copy()
-        K[free] = k
-        return K
-
-    k = K0[free]
-    J, _, eig = index(K0)
-    if not np.isfinite(J):
-        raise ValueError(f"start gains do not stabilise the closed loop "
-                         f"(eigenvalue {eig[np.argmax(eig.real)]:.4g}); give stabilising start gains")
-    iterations = 0
-    for _ in range(max_restarts + 1):
-        # BFGS stops early when a line search fails (e.g. on unstable trial
-        # points far from the start) or when a gain starts near zero; a
-        # fresh, rescaled run from where it stopped carries on.
-        k, nit = _bfgs(lambda kk: index(full(kk)), free, k, J, gtol, max_iter - iterations)
-        iterations += nit
-        J_run, grad, eig = index(full(k))
-        g = grad[free]
-        s = np.maximum(np.abs(k), 1e-3 * np.max(np.abs(k)))
-        converged = bool(np.max(np.abs(g * s)) <= gtol * J_run)
-        stalled = J_run >= J * (1.0 - 1e-14)
-        J = J_run
-        if converged or stalled or iterations >= max_iter:
-            break
-    for _ in range(newton):
-        if converged:
-            break
-        step = _newton_step(lambda kk: index(full(kk))[1][free], k, g)
-        if step is None:
-            break
-        for _ in range(20):
-            J_new, grad_new, eig_new = index(full(k - step))
-            # Near the minimum J changes by less than its rounding (~1e-13
-            # relative): there a step that shrinks the (analytic) gradient
-            # without raising J beyond rounding is taken too.
-            if J_new < J or (J_new <= J * (1.0 + 1e-12)
-                             and np.linalg.norm(grad_new[free]) < 0.5 * np.linalg.norm(g)):
-                break
-            step = step / 2.0
-        else:
-            break
-        k, J, grad, eig = k - step, J_new, grad_new, eig_new
-        iterations += 1
-        g = grad[free]
-        s = np.maximum(np.abs(k), 1e-3 * np.max(np.abs(k)))
-        converged = bool(np.max(np.abs(g * s)) <= gtol * J)
-    return Search(K=full(k), J=J, grad=grad, grad_norm=float(np.linalg.norm(g)), iterations=iterations,
-                  converged=converged, eigenvalues=eig)
-
-
-def _newton_step(gradient, k, g):
-    """Newton step ``H^-1 g`` with H from central differences of ``gradient`` at k.
-
-    Directions of negative or zero curvature (far from a minimum) are
-    replaced by a gradient step scaled by the largest curvature. None where
-    the differences reach an unstable closed loop (k is at the stability edge).
-    """
-    s = np.maximum(np.abs(k), 1e-3 * np.max(np.abs(k)))
-    H = np.empty((k.size, k.size))
-    for i in range(k.size):
-        e = np.zeros(k.size)
-        e[i] = 1e-5 * s[i]
-        H[:, i] = (gradient(k + e) - gradient(k - e)) / (2.0 * e[i])
-    if not np.all(np.isfinite(H)):
-        return None
-    lam, U = np.linalg.eigh((H + H.T) / 2.0)
-    lam = np.where(lam > 1e-12 * lam.max(), lam, lam.max())
-    return U @ ((U.T @ g) / lam)
-
-
-def _bfgs(index, free, k0, J0, gtol, max_iter):
-    """One BFGS run from the stable free gains k0 (index J0); returns (k, iterations).
-
-    The search runs on gains scaled by the start's magnitudes with J
-    normalised by J0, so the gradient is dimensionless (relative change of
-    J per relative change of each gain) and gtol means the same for any
-    weights and units.  It goes on as far as the precision of J allows.
-    """
-    scale = np.maximum(np.abs(k0), 1e-3 * np.max(np.abs(k0)))
-
-    def fun(z):
-        # An unstable trial point has J = inf: the line search backs off
-        # (and, if it cannot, BFGS stops at the last stable iterate).
-        J, grad, _ = index(z * scale)
-        return J / J0, grad[free] * scale / J0
-
-    res = optimize.minimize(fun, k0 / scale, jac=True, method="BFGS",
-                            options={"gtol": 1e-3 * gtol, "maxiter": max(max_iter, 1)})
-    return res.x * scale, int(res.nit)
+                  rho=rho, q3=q3, failure=res.failure)

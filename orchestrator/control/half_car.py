@@ -47,6 +47,7 @@ from .. import pade
 from ..criteria import Criteria
 from . import design as _design
 from . import models as _models
+from .search import IndexValue, stable_search
 
 __all__ = [
     "VEHICLE", "SYSTEMS", "ROADS", "MEASURED", "FRONT_ON_REAR", "HalfCarModel", "HalfCarDesign", "Evaluation",
@@ -145,6 +146,8 @@ class HalfCarDesign:
     rho : float
     held : ndarray of bool (2, 6)
         Gains held at zero.
+    failure : str
+        Why no stabilising optimum was found, with the evidence (``""`` when converged).
     """
 
     K: np.ndarray
@@ -159,6 +162,7 @@ class HalfCarDesign:
     q: np.ndarray
     rho: float
     held: np.ndarray
+    failure: str = ""
 
     @property
     def parameters(self):
@@ -304,7 +308,7 @@ def weights(model, q_tyre=4700.0, q_suspension=300.0, q_body=0.0, q=None):
 
 
 def _lyapunov_index(model, q, rho, intensity):
-    """``K -> (J, dJ/dK, eig)`` of a model with noise states (uncorrelated or Pade road)."""
+    """``K -> IndexValue`` of a model with noise states (uncorrelated or Pade road)."""
     if model.road == "exact":
         raise ValueError("the exact-delay road has no state-space index: use exact_delay_index")
     Qx = model.D.T @ np.diag(q) @ model.D
@@ -337,10 +341,10 @@ def performance_index(model, K, q_tyre=4700.0, q_suspension=300.0, q_body=0.0, r
     """
     q = weights(model, q_tyre, q_suspension, q_body, q)
     if model.road == "exact":
-        J, grad, _ = exact_delay_index(model, K, q=q, rho=rho, intensity=intensity)
-        return J, grad
-    J, grad, _ = _lyapunov_index(model, q, rho, intensity)(np.asarray(K, dtype=float))
-    return J, grad
+        at = exact_delay_index(model, K, q=q, rho=rho, intensity=intensity)
+    else:
+        at = _lyapunov_index(model, q, rho, intensity)(np.asarray(K, dtype=float))
+    return at.J, at.grad
 
 
 # --- the exact delay, in the frequency domain ---------------------------------
@@ -372,8 +376,34 @@ def _omega_quadrature(tau, w_low=0.1, w_high=2.0 * np.pi * 300.0, per_decade=40,
             np.concatenate([g0, g1, gt * w_high / t ** 2]))
 
 
-def exact_delay_index(model, K, q=None, rho=1.0, intensity=1.0, q_tyre=4700.0, q_suspension=300.0, q_body=0.0):
-    """The index with the rear road exactly delayed, and its gradient.
+class _Resolvent:
+    """``(jw I - A)^-1`` and ``(jw I - A)^-H`` applied at every quadrature node w to a
+    stack of vectors (one row per node, any leading dimensions): in modal form,
+    O(n^2) per node, unless A is nearly defective; then by a solve per node."""
+
+    def __init__(self, A, w):
+        self.A, self.w = A, w
+        lam, V = np.linalg.eig(A)
+        self.modal = np.linalg.cond(V) < 1e6
+        if self.modal:
+            self.lam, self.V, self.V_inv = lam, V, np.linalg.inv(V)
+
+    def solve(self, Z):
+        if self.modal:
+            return ((Z @ self.V_inv.T) / (1j * self.w[:, None] - self.lam)) @ self.V.T
+        I = np.eye(self.A.shape[0])
+        return np.linalg.solve(1j * self.w[:, None, None] * I - self.A, Z[..., None])[..., 0]
+
+    def solve_adjoint(self, Z):
+        if self.modal:
+            return ((Z @ self.V) / (-1j * self.w[:, None] - self.lam)) @ self.V_inv
+        I = np.eye(self.A.shape[0])
+        return np.linalg.solve(-1j * self.w[:, None, None] * I - self.A.T, Z[..., None])[..., 0]
+
+
+def exact_delay_index(model, K, q=None, rho=1.0, intensity=1.0, q_tyre=4700.0, q_suspension=300.0,
+                      q_body=0.0) -> IndexValue:
+    """The index with the rear road exactly delayed, its gradient and its Hessian.
 
     ``J = (intensity / pi) int_0^inf X^H Q_cl X dw`` with
     ``X = (jw I - A_cl)^-1 (b_f + e^(-j w tau) b_r)`` the closed-loop
@@ -381,7 +411,9 @@ def exact_delay_index(model, K, q=None, rho=1.0, intensity=1.0, q_tyre=4700.0, q
     filters' input columns), ``Q_cl = D^T Q D + rho M^T K^T K M``.  The
     gradient is the frequency-domain form of 4.34:
     ``dJ/dK = (2 intensity / pi) int_0^inf Re[rho K M X X^H M^T - B^T Y X^H M^T] dw``,
-    ``Y = (jw I - A_cl)^-H Q_cl X``.
+    ``Y = (jw I - A_cl)^-H Q_cl X``; its derivative along dK follows from
+    ``dX = (jw I - A_cl)^-1 dA X`` and ``dY = (jw I - A_cl)^-H (dA^T Y + dQ X + Q_cl dX)``,
+    ``dA = -B dK M``.
 
     Parameters
     ----------
@@ -396,11 +428,8 @@ def exact_delay_index(model, K, q=None, rho=1.0, intensity=1.0, q_tyre=4700.0, q
 
     Returns
     -------
-    J : float
-        ``inf`` if the closed loop is unstable.
-    grad : ndarray (2, 6)
-    eig : ndarray
-        Closed-loop eigenvalues.
+    IndexValue
+        ``J`` is ``inf`` if the closed loop is unstable.
     """
     if model.road == "pade":
         raise ValueError("a Pade model has its own delay: build the model with road='exact' or 'uncorrelated'")
@@ -410,42 +439,39 @@ def exact_delay_index(model, K, q=None, rho=1.0, intensity=1.0, q_tyre=4700.0, q
     K = np.asarray(K, dtype=float)
     Md, B = model.M, model.B
     A_cl = model.A - B @ K @ Md
+    if not np.all(np.isfinite(A_cl)):                # a trial step of a search can overflow
+        return IndexValue(np.inf, np.full(K.shape, np.nan), np.full(A_cl.shape[0], np.nan), None)
     eig = np.linalg.eigvals(A_cl)
     if np.max(eig.real) >= 0.0:
-        return np.inf, np.full(K.shape, np.nan), eig
+        return IndexValue(np.inf, np.full(K.shape, np.nan), eig, None)
     Q_cl = model.D.T @ np.diag(q) @ model.D + rho * Md.T @ K.T @ K @ Md
     w, g = _omega_quadrature(model.tau)
-    delay = np.exp(-1j * w * model.tau)[:, None]
-
-    def c(a):
-        return np.ascontiguousarray(a, dtype=complex)
-
-    def mul(P, M):  # (k, n) @ (n, m) as plain loops: small products, no BLAS threads to wait for
-        return np.einsum("ki,ij->kj", P, c(M))
-
-    lam, V = np.linalg.eig(A_cl)
-    Qc = Q_cl
-    if np.linalg.cond(V) < 1e6:
-        # Modal form: (jw I - A_cl)^-1 = V diag(1/(jw - lam)) V^-1, O(n^2) per frequency.
-        V, V_inv = c(V), c(np.linalg.inv(V))
-        c_f, c_r = V_inv @ b_f, V_inv @ b_r
-        X = mul((c_f + delay * c_r) / (1j * w[:, None] - lam), V.T)                   # (k, n)
-        QX = mul(X, Qc)                                                               # Q_cl symmetric
-        # Y = (jw I - A_cl)^-H Q_cl X, with A_cl^T = V^-T diag(lam) V^T
-        Y = mul(mul(QX, V) / (-1j * w[:, None] - lam), V_inv)
-    else:  # nearly defective: solve at each frequency
-        I = np.eye(A_cl.shape[0])
-        rhs = b_f[None, :] + delay * b_r[None, :]
-        X = np.linalg.solve(1j * w[:, None, None] * I - A_cl, rhs[..., None])[..., 0]
-        QX = mul(X, Qc)
-        Y = np.linalg.solve(-1j * w[:, None, None] * I - A_cl.T, QX[..., None])[..., 0]
-    J = float(intensity / np.pi * (g @ np.sum(X.conj() * QX, axis=1).real))
-    MX = mul(X, Md.T)                                                                 # (k, 6)
+    scale = 2.0 * intensity / np.pi
+    resolvent = _Resolvent(A_cl, w)
+    X = resolvent.solve(b_f[None, :] + np.exp(-1j * w * model.tau)[:, None] * b_r[None, :])   # (k, n)
+    QX = X @ Q_cl                                    # Q_cl symmetric: the rows of Q_cl X
+    Y = resolvent.solve_adjoint(QX)
+    J = float(scale / 2.0 * (g @ np.sum(X.conj() * QX, axis=1).real))
+    MX = X @ Md.T                                    # (k, 6)
     gMX = g[:, None] * MX.conj()
-    XX = np.einsum("ki,kj->ij", MX, gMX).real                                         # int Re(M X X^H M^T)
-    BYX = np.einsum("ki,kj->ij", mul(Y, B), gMX).real                                 # int Re(B^T Y X^H M^T)
-    grad = 2.0 * intensity / np.pi * (rho * K @ XX - BYX)
-    return J, grad, eig
+    YB = Y @ B
+    XX = (MX.T @ gMX).real                           # int Re(M X X^H M^T)
+    BYX = (YB.T @ gMX).real                          # int Re(B^T Y X^H M^T)
+    grad = scale * (rho * K @ XX - BYX)
+
+    def curvature(dK):
+        # dA = -B dK M has rank 2: its products with X and Y go through M X and B^T Y.
+        dK = np.asarray(dK, dtype=float)
+        dX = resolvent.solve(-MX @ np.swapaxes(B @ dK, -1, -2))
+        dY = resolvent.solve_adjoint(-YB @ (dK @ Md) + rho * MX @ (np.swapaxes(dK, -1, -2) @ K + K.T @ dK) @ Md
+                                     + dX @ Q_cl)
+        MdX = dX @ Md.T
+        gMdX = g[:, None] * MdX.conj()
+        dXX = (np.swapaxes(MdX, -1, -2) @ gMX + MX.T @ gMdX).real
+        dBYX = (np.swapaxes(dY @ B, -1, -2) @ gMX + YB.T @ gMdX).real
+        return scale * (rho * (dK @ XX + K @ dXX) - dBYX)
+
+    return IndexValue(J, grad, eig, curvature)
 
 
 # --- designs ------------------------------------------------------------------
@@ -483,20 +509,18 @@ def _held(held):
     return np.zeros((2, 6), dtype=bool) if held is None else np.broadcast_to(np.asarray(held, dtype=bool), (2, 6))
 
 
-def _search(index, model, K0, q, rho, held, gtol, max_iter, max_restarts):
+def _search(index, model, K0, q, rho, held, xtol, max_iter):
     held = _held(held)
     K0 = np.where(held, 0.0, np.asarray(K0, dtype=float))
-    # The cross gains of the nearly decoupled car lie along flat directions
-    # of J where BFGS stalls: Newton steps finish the search.
-    res = _design.gradient_search(index, K0, free=~held, gtol=gtol, max_iter=max_iter, max_restarts=max_restarts,
-                                  newton=10)
+    res = stable_search(index, K0, free=~held, xtol=xtol, max_iter=max_iter)
     return HalfCarDesign(K=res.K, J=res.J, grad_norm=res.grad_norm, iterations=res.iterations,
                          converged=res.converged, eigenvalues=res.eigenvalues, system=model.system, road=model.road,
-                         approximation=model.approximation, q=np.asarray(q), rho=float(rho), held=held.copy())
+                         approximation=model.approximation, q=np.asarray(q), rho=float(rho), held=held.copy(),
+                         failure=res.failure)
 
 
 def limited_state(model, q_tyre=4700.0, q_suspension=300.0, q_body=0.0, rho=1.0, q=None, K0=None, held=None,
-                  intensity=1.0, gtol=1e-9, max_iter=2000, max_restarts=30):
+                  intensity=1.0, xtol=1e-7, max_iter=100):
     """Limited-state 2x6 law by gradient search (7.32-7.33 with 4.30-4.34).
 
     Parameters
@@ -508,31 +532,51 @@ def limited_state(model, q_tyre=4700.0, q_suspension=300.0, q_body=0.0, rho=1.0,
     rho : float
         Weight on the force demands.
     K0 : array_like (2, 6), optional
-        Start.  Default: for an uncorrelated road ``decoupled_start``; for a
-        Pade road the uncorrelated design at the same weights.
+        Start.  Default: ``decoupled_start`` for an uncorrelated road; for a
+        Pade road the better of two starts (``_default_starts``).
     held : array_like of bool (2, 6), optional
         Gains held at zero (e.g. ``FRONT_ON_REAR``, as in 7.49 and 7.51).
     intensity : float
         White-noise intensity, only scales J.
-    gtol, max_iter, max_restarts
-        As for ``control.design.gradient_search``.  The default gtol is tight:
-        the cross gains of the nearly decoupled car lie along directions where
-        J changes by ~1e-9 relative per 0.01 kN/m, and 1e-6 stops short of
-        their second decimal.
+    xtol, max_iter
+        As for ``control.search.stable_search``.  The Newton criterion matters
+        here: the cross gains of the nearly decoupled car lie along directions
+        where J changes by ~1e-9 relative per 0.01 kN/m, so no test on J or on
+        its gradient alone fixes their second decimal.
 
     Returns
     -------
     HalfCarDesign
     """
     qv = weights(model, q_tyre, q_suspension, q_body, q)
-    if K0 is None:
-        K0 = _default_start(model, qv, rho, held)
-    return _search(_lyapunov_index(model, qv, rho, intensity), model, K0, qv, rho, held, gtol, max_iter,
-                   max_restarts)
+    return _best(_lyapunov_index(model, qv, rho, intensity), model, K0, qv, rho, held, xtol, max_iter)
 
 
-def _default_start(model, q, rho, held):
-    """The decoupled quarter-car start, refined by the uncorrelated design for a correlated road."""
+def _best(index, model, K0, q, rho, held, xtol, max_iter):
+    """The search from K0, or from each default start: the converged design of least J."""
+    if K0 is not None:
+        return _search(index, model, K0, q, rho, held, xtol, max_iter)
+    designs = []
+    for start in _default_starts(model, q, rho, held):
+        try:
+            designs.append(_search(index, model, start, q, rho, held, xtol, max_iter))
+        except ValueError:      # a Riccati start that does not stabilise the loop with the gains held
+            continue
+    return min(designs, key=lambda d: (not d.converged, d.J))
+
+
+def _default_starts(model, q, rho, held):
+    """Where a design starts when no K0 is given.
+
+    Uncorrelated road: the decoupled quarter cars (the thesis's start, section
+    7.3.2).  Correlated road (Pade or exact): the index has several local minima
+    at some weights (at q = 182 / 238 the exact-delay index has one at J = 179.59
+    near the uncorrelated law and one at 174.00 with large rear gains on the front
+    measurements), so two starts, each searched to its minimum: the uncorrelated
+    design at the same weights (the thesis's route, no preview) and the Riccati
+    law of the Pade model (order 10 for the exact delay) fitted to the
+    measurements by least squares (with preview, as the quarter car's default).
+    """
     q_tyre, q_suspension = q[0], q[1]
     q_body = q[2] if model.system == "semi_active" else 0.0
     if not (np.allclose(q[: q.size // 2], q[q.size // 2:])):
@@ -540,17 +584,20 @@ def _default_start(model, q, rho, held):
     K0 = decoupled_start(model.system, q_tyre, q_suspension, q_body, rho, V=model.V, alpha=model.alpha,
                          vehicle=model.vehicle)
     if model.road == "uncorrelated":
-        return K0
+        return [K0]
     unc = design_model(model.system, "uncorrelated", V=model.V, alpha=model.alpha, vehicle=model.vehicle)
-    return limited_state(unc, q=q, rho=rho, K0=K0, held=held).K
+    pade_model = model if model.road == "pade" else design_model(model.system, "pade", V=model.V, alpha=model.alpha,
+                                                                 order=10, vehicle=model.vehicle)
+    K_full, _, _ = _design.lqr(pade_model.A, pade_model.B, pade_model.D.T @ np.diag(q) @ pade_model.D,
+                               float(rho) * np.eye(2))
+    return [limited_state(unc, q=q, rho=rho, K0=K0, held=held).K, K_full @ np.linalg.pinv(pade_model.M)]
 
 
 def exact_delay_design(model=None, q_tyre=5000.0, q_suspension=400.0, q_body=0.0, rho=1.0, q=None, K0=None,
-                       held=FRONT_ON_REAR, intensity=1.0, gtol=1e-9, max_iter=2000, max_restarts=30, V=20.0,
-                       alpha=0.005):
+                       held=FRONT_ON_REAR, intensity=1.0, xtol=1e-7, max_iter=100, V=20.0, alpha=0.005):
     """A law optimised against the exact-delay index (no Pade states).
 
-    BFGS on ``exact_delay_index`` with its analytic gradient.
+    ``control.search.stable_search`` on ``exact_delay_index`` with its analytic gradient.
 
     Parameters
     ----------
@@ -559,10 +606,11 @@ def exact_delay_design(model=None, q_tyre=5000.0, q_suspension=400.0, q_body=0.0
     q_tyre, q_suspension, q_body, q, rho
         Weights (default those of K_AC, 7.49).
     K0 : array_like (2, 6), optional
-        Start; default the uncorrelated design at the same weights.
+        Start; default the better of two starts (``_default_starts``): the
+        uncorrelated design at the same weights and the Pade-[10/10] Riccati law.
     held : array_like of bool (2, 6)
         Gains held at zero; default ``FRONT_ON_REAR`` as in 7.49.
-    intensity, gtol, max_iter, max_restarts
+    intensity, xtol, max_iter
         As for ``limited_state``.
 
     Returns
@@ -575,14 +623,11 @@ def exact_delay_design(model=None, q_tyre=5000.0, q_suspension=400.0, q_body=0.0
     if model.road == "pade":
         raise ValueError("give a model with road='exact' (or 'uncorrelated')")
     qv = weights(model, q_tyre, q_suspension, q_body, q)
-    if K0 is None:
-        unc = design_model(model.system, "uncorrelated", V=model.V, alpha=model.alpha, vehicle=model.vehicle)
-        K0 = limited_state(unc, q=qv, rho=rho).K
 
     def index(K):
         return exact_delay_index(model, K, q=qv, rho=rho, intensity=intensity)
 
-    return replace(_search(index, model, K0, qv, rho, held, gtol, max_iter, max_restarts), road="exact")
+    return replace(_best(index, model, K0, qv, rho, held, xtol, max_iter), road="exact")
 
 
 # --- evaluation -----------------------------------------------------------------
@@ -630,7 +675,7 @@ def evaluate(K, road, V=20.0, system="active", q_tyre=4700.0, q_suspension=300.0
         (ACC m/s^2, DTL kN, SWS m).
     """
     model = design_model(system, "exact", V=V, alpha=alpha, vehicle=vehicle)
-    J, _, _ = exact_delay_index(model, K, q=weights(model, q_tyre, q_suspension, q_body, q), rho=rho)
+    J = exact_delay_index(model, K, q=weights(model, q_tyre, q_suspension, q_body, q), rho=rho).J
     veh = model.vehicle
     kw = {} if f_band is None else dict(f_band=f_band)
     c = hc.criteria(closed_loop_model(K, system, vehicle), road, V, wheelbase=veh["a"] + veh["b"],
