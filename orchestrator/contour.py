@@ -25,7 +25,8 @@ from scipy import optimize
 from . import linear
 from .weighting import psd_weight
 
-__all__ = ["batch_criteria", "solve_batch", "solve_scalar", "walk_and_solve", "pareto", "SOLVE_XTOL", "SWS_RTOL"]
+__all__ = ["batch_criteria", "rightmost_eigenvalues", "solve_batch", "solve_scalar", "walk_and_solve", "pareto",
+           "SOLVE_XTOL", "SWS_RTOL"]
 
 #: Tolerance on log10 of the solved parameter (a relative change of about 2e-6).
 SOLVE_XTOL = 1e-6
@@ -92,7 +93,8 @@ def batch_criteria(models: list, road, V, band=(0.15, 15.0), weighting="table2.2
         Speed of each model, m/s.
 
     The quadrature is ``linear.band_mean_square``'s, so each row equals
-    ``linear.criteria`` of that model to rounding.
+    ``linear.criteria`` of that model to rounding. The row of a model that is not
+    asymptotically stable (``linear.unstable``) is NaN: it has no criteria.
     """
     P = len(models)
     out = np.empty((P, 3))
@@ -101,8 +103,11 @@ def batch_criteria(models: list, road, V, band=(0.15, 15.0), weighting="table2.2
     V = np.broadcast_to(np.asarray(V, dtype=float), (P,))
     f, w = linear._quadrature(band)
     weight = w * psd_weight(f, weighting)
+    bad = linear.unstable(rightmost_eigenvalues(models))
+    out[bad] = np.nan
     groups: dict = {}
-    for p, m in enumerate(models):
+    for p in np.flatnonzero(~bad):
+        m = models[p]
         groups.setdefault((m.A.shape, m.B.shape, m.C.shape, m.inputs), []).append(p)
     speeds = {v: road.psd_frequency(f, v) for v in np.unique(V)}
     for members in groups.values():
@@ -112,6 +117,18 @@ def batch_criteria(models: list, road, V, band=(0.15, 15.0), weighting="table2.2
             S = np.stack([speeds[v] for v in V[chunk]])[:, None, :]        # (c, 1, K)
             ms = np.sum(H2 * S * np.stack([weight, w, w])[None], axis=-1)  # (c, 3)
             out[chunk] = np.sqrt(ms) * np.array([1.0, 1e-3, 1.0])
+    return out
+
+
+def rightmost_eigenvalues(models: list) -> np.ndarray:
+    """``linear.rightmost_eigenvalue`` of each model's state matrix, shape (P,), computed
+    for same-shaped models at once."""
+    out = np.empty(len(models), dtype=complex)
+    shapes: dict = {}
+    for p, m in enumerate(models):
+        shapes.setdefault(m.A.shape, []).append(p)
+    for members in shapes.values():
+        out[members] = linear.rightmost_eigenvalue(np.stack([models[p].A for p in members]))
     return out
 
 
@@ -130,7 +147,8 @@ def solve_batch(evaluate: Callable[[np.ndarray], np.ndarray], targets: np.ndarra
     Returns
     -------
     x : ndarray (P,)
-        The solved values, NaN where SWS - target keeps its sign over [low, high].
+        The solved values, NaN where SWS - target keeps its sign over [low, high], or where
+        an evaluation is not finite (an unstable member: ``batch_criteria`` gives NaN).
     criteria : ndarray (P, 3)
         ACC, DTL, SWS at x (NaN where there is none).
     """
@@ -141,7 +159,7 @@ def solve_batch(evaluate: Callable[[np.ndarray], np.ndarray], targets: np.ndarra
     gb = np.log(evaluate(10.0 ** b, index)[:, 2] / targets)
     x = np.full(P, np.nan)
     crit = np.full((P, 3), np.nan)
-    active = np.sign(ga) != np.sign(gb)
+    active = np.isfinite(ga) & np.isfinite(gb) & (np.sign(ga) != np.sign(gb))
     side = np.zeros(P, dtype=int)  # Illinois: which end was kept last time
     for _ in range(iterations):
         k = np.flatnonzero(active)
@@ -153,6 +171,7 @@ def solve_batch(evaluate: Callable[[np.ndarray], np.ndarray], targets: np.ndarra
         c[bad] = 0.5 * (a[k] + b[k])[bad]
         values = evaluate(10.0 ** c, k)
         gc = np.log(values[:, 2] / targets[k])
+        active[k[~np.isfinite(gc)]] = False  # no SWS there: the member is not solved
         same = np.sign(gc) == np.sign(ga[k])
         # replace the end with the same sign as c; halve the other end's value if it is kept twice
         keep_b = same
@@ -162,7 +181,7 @@ def solve_batch(evaluate: Callable[[np.ndarray], np.ndarray], targets: np.ndarra
         gb_new = np.where(keep_b & (side[k] == 1), gb_new * 0.5, gb_new)
         side[k] = np.where(keep_b, 1, -1)
         a[k], ga[k], b[k], gb[k] = a_new, ga_new, b_new, gb_new
-        done = (np.abs(b[k] - a[k]) < SOLVE_XTOL) | (gc == 0.0) | (np.abs(gc) < 1e-11)
+        done = np.isfinite(gc) & ((np.abs(b[k] - a[k]) < SOLVE_XTOL) | (gc == 0.0) | (np.abs(gc) < 1e-11))
         x[k[done]] = c[done]
         crit[k[done]] = values[done]
         active[k[done]] = False

@@ -415,7 +415,13 @@ def criteria(system, road, V, wheelbase=WHEELBASE, f_band=DEFAULT_BAND, weightin
     -------
     HalfCarCriteria
         ``(front, rear)``, each ``Criteria(acc [m/s^2], dtl [kN], sws [m])``.
+
+    Raises
+    ------
+    linear.UnstableClosedLoop
+        If the model (the car's states, and any Pade states) is not asymptotically stable.
     """
+    linear.require_stable(system)
     kinds = ("body_acceleration", "tyre_load", "suspension_deflection")
     names = [f"{end}_{k}" for end in ENDS for k in kinds]
 

@@ -193,7 +193,11 @@ def model(vehicle: dict, arm_position: float = ARM_POSITION) -> linear.StateSpac
 def rms_model(vehicle, G, p, V, band=RMS_BAND, arm_position=ARM_POSITION, n_co=N_CO, signals=tuple(SIGNALS)):
     """Exact band rms of each signal of the model (signal name -> value in its unit)."""
     system, road = model(vehicle, arm_position), SingleSlope(G, p, n_co or None)
-    return {s: linear.rms(system, road, V, OUTPUTS[s], band=band) for s in signals}
+    try:
+        return {s: linear.rms(system, road, V, OUTPUTS[s], band=band) for s in signals}
+    except linear.UnstableClosedLoop as exc:  # e.g. Ks = 0: the body height has no restoring force
+        raise ConfigError(f"the car ({', '.join(f'{k} = {v:g}' for k, v in vehicle.items())}) has no exact rms: "
+                          f"{exc}") from None
 
 
 def model_psd(vehicle, G, p, V, f, arm_position=ARM_POSITION, n_co=N_CO, signals=tuple(SIGNALS)):

@@ -14,7 +14,8 @@ The criteria are computed with no simulation: the output PSD is
 ``|H(j 2 pi f)|^2 S_road(f, V)`` and its (weighted) integral over the band is
 evaluated by composite Gauss-Legendre quadrature on log-spaced
 sub-intervals, split at the Table 2.2 break frequencies (1, 4, 8 Hz) where
-the weighting has kinks.
+the weighting has kinks. Only an asymptotically stable model has such a
+response: the criteria functions refuse any other with ``UnstableClosedLoop``.
 """
 
 from __future__ import annotations
@@ -39,6 +40,12 @@ __all__ = [
     "band_integral",
     "rms",
     "criteria",
+    "UnstableClosedLoop",
+    "rightmost_eigenvalue",
+    "unstable",
+    "unstable_reason",
+    "UNSTABLE",
+    "require_stable",
 ]
 
 ROAD_DISPLACEMENT = "road_displacement"
@@ -146,6 +153,65 @@ def quarter_car_passive(mb=317.5, mw=45.4, ks=22000.0, cs=1500.0, kt=192000.0, c
         inputs=(ROAD_DISPLACEMENT, ROAD_VELOCITY),
         outputs=tuple(rows),
     )
+
+
+# --- stability ----------------------------------------------------------------
+
+#: How every output names an unstable model (and how its sweep points are counted).
+UNSTABLE = "unstable closed loop"
+
+
+class UnstableClosedLoop(ArithmeticError):
+    """A model with no steady response to the road, so no exact criteria: an
+    eigenvalue of its state matrix has real part >= 0 (or is not finite).
+
+    Attributes
+    ----------
+    eigenvalue : complex
+        The rightmost eigenvalue, 1/s (NaN if the matrix is not finite).
+    """
+
+    def __init__(self, eigenvalue):
+        self.eigenvalue = complex(eigenvalue)
+        super().__init__(unstable_reason(self.eigenvalue))
+
+
+def rightmost_eigenvalue(A):
+    """The eigenvalue of largest real part (of a complex pair, the one with positive
+    imaginary part), 1/s: a complex for a state matrix (n, n), an array for a stack
+    (..., n, n). NaN where a matrix or one of its eigenvalues is not finite."""
+    A = np.asarray(A, dtype=float)
+    out = np.full(A.shape[:-2], np.nan, dtype=complex)
+    finite = np.isfinite(A).all(axis=(-2, -1))
+    if finite.any():
+        lam = np.linalg.eigvals(A[finite])
+        last = np.lexsort((lam.imag, lam.real), axis=-1)[..., -1:]
+        best = np.take_along_axis(lam, last, axis=-1)[..., 0]
+        out[finite] = np.where(np.isfinite(lam).all(axis=-1), best, np.nan)
+    return complex(out) if out.ndim == 0 else out
+
+
+def unstable(eigenvalue):
+    """Whether a rightmost eigenvalue (or each of an array) marks an unstable model:
+    real part >= 0, or NaN."""
+    verdict = np.logical_not(np.real(eigenvalue) < 0.0)
+    return bool(verdict) if np.ndim(verdict) == 0 else verdict
+
+
+def unstable_reason(eigenvalue) -> str:
+    """What the report and a sweep's reason say of an unstable model."""
+    eigenvalue = complex(eigenvalue)
+    if not np.isfinite(eigenvalue):
+        return f"{UNSTABLE} (non-finite state matrix or eigenvalues)"
+    return f"{UNSTABLE} (rightmost eigenvalue {eigenvalue:+.3g} 1/s)"
+
+
+def require_stable(system):
+    """The rightmost eigenvalue of ``system.A``; raises UnstableClosedLoop if it is unstable."""
+    eigenvalue = rightmost_eigenvalue(system.A)
+    if unstable(eigenvalue):
+        raise UnstableClosedLoop(eigenvalue)
+    return eigenvalue
 
 
 def transfer_matrix(system, f):
@@ -269,7 +335,13 @@ def band_mean_square(system, road, V, output, band=DEFAULT_BAND, weighting=None,
     -------
     float
         Mean square in (output unit)^2.
+
+    Raises
+    ------
+    UnstableClosedLoop
+        If the system is not asymptotically stable (its "response" has no meaning).
     """
+    require_stable(system)
     return float(band_integral(lambda f: output_psd(system, road, V, f, outputs=[output])[output],
                                band=band, weighting=weighting, per_decade=per_decade))
 
@@ -299,7 +371,7 @@ def band_integral(psd, band=DEFAULT_BAND, weighting=None, per_decade=50):
 
 
 def rms(system, road, V, output, band=DEFAULT_BAND, weighting=None, per_decade=50):
-    """Exact band rms of one output, in its own unit; see ``band_mean_square``."""
+    """Exact band rms of one output, in its own unit; see ``band_mean_square`` (and its UnstableClosedLoop)."""
     return float(np.sqrt(band_mean_square(system, road, V, output, band=band,
                                           weighting=weighting, per_decade=per_decade)))
 
@@ -324,6 +396,11 @@ def criteria(system, road, V, f_band=DEFAULT_BAND, weighting="table2.2", per_dec
     -------
     Criteria
         ``(acc [m/s^2], dtl [kN], sws [m])``.
+
+    Raises
+    ------
+    UnstableClosedLoop
+        If the system is not asymptotically stable.
     """
     kw = dict(band=f_band, per_decade=per_decade)
     return Criteria(
