@@ -27,7 +27,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from . import preview, response, results  # noqa: E402
+from . import linear, preview, response, results  # noqa: E402
 from .results import MARKER  # noqa: E402,F401 (part of this module's interface)
 from .control.sweep import plot_fig43  # noqa: E402
 from .errors import ConfigError  # noqa: E402
@@ -164,7 +164,9 @@ def _excursion_table(responses, step: float) -> pd.DataFrame:
 
 def metrics_table(result: StudyResult) -> pd.DataFrame:
     """One row per system: estimates and intervals, then exact and thesis
-    values where any system has them (ACC m/s^2, DTL kN, SWS m)."""
+    values where any system has them (ACC m/s^2, DTL kN, SWS m). A linear
+    system with an unstable closed loop has NaN exact values, and exact_note
+    (a column only then) says so with its rightmost eigenvalue."""
     rows = []
     for s in result.systems:
         row = {"system": s.spec.name}
@@ -173,9 +175,12 @@ def metrics_table(result: StudyResult) -> pd.DataFrame:
             row.update({c: m.value, f"{c}_lo": m.lo, f"{c}_hi": m.hi})
         rows.append(row)
     table = pd.DataFrame(rows)
-    if any(s.exact for s in result.systems):
+    if any(s.exact or s.unstable is not None for s in result.systems):
         for c in CRITERIA:
             table[f"exact_{c}"] = [s.exact[c] if s.exact else np.nan for s in result.systems]
+    if any(s.unstable is not None for s in result.systems):
+        table["exact_note"] = [linear.unstable_reason(s.unstable) if s.unstable is not None else ""
+                               for s in result.systems]
     if any(s.spec.thesis for s in result.systems):
         for c in CRITERIA:
             table[f"thesis_{c}"] = [s.spec.thesis.values.get(c, np.nan) if s.spec.thesis else np.nan
@@ -236,7 +241,8 @@ def _plot(system: SystemResult, result: StudyResult, path: Path, reference: Syst
         ax.set_ylabel(label)
         m = system.metrics[c]
         ax.set_title(f"{c} = {m.value:#.4g} {UNITS[c].replace('^2', '²')}" +
-                     (f" (exact {system.exact[c]:#.4g})" if system.exact else ""))
+                     (f" (exact {system.exact[c]:#.4g})" if system.exact else
+                      f" ({linear.UNSTABLE}: no exact value)" if system.unstable is not None else ""))
         ax.grid(True, which="both", lw=0.3)
         ax.legend(fontsize=8, loc="lower left")
     fig.suptitle(f"{system.spec.name}: {result.scenario.title}", fontsize=10)
@@ -453,7 +459,9 @@ def _markdown(result: StudyResult, files: list[str]) -> str:
            "rectangular window where the record is one period of a generated road, Hann for a measured profile."),
         f"- {an.confidence:.0%} interval: {interval}.",
         "- Exact: frequency-domain integral of |H|^2 S_road over the band (`orchestrator.linear`), for linear "
-        "systems only (a StateFeedback-controlled active car: its closed loop, ideal actuator only).",
+        "systems only (a StateFeedback-controlled active car: its closed loop, ideal actuator only), and only "
+        "stable ones: a closed loop with an eigenvalue of real part >= 0 has no steady response to the road, so "
+        "no exact value.",
         "",
         "| system | vehicle | vehicle parameters set | road |",
         "|---|---|---|---|",
@@ -478,11 +486,19 @@ def _markdown(result: StudyResult, files: list[str]) -> str:
             exact = s.exact[c] if s.exact else None
             t = thesis.get(c)
             inside = "" if exact is None else ("yes" if m.lo <= exact <= m.hi else "**no**")
+            shown = "" if exact is None else _fmt(exact)
+            if s.unstable is not None:
+                shown, inside = f"**{linear.unstable_reason(s.unstable)}**", "n/a"
             lines.append(" | ".join([
                 f"| {s.spec.name}", f"{c} ({UNITS[c]})", _fmt(m.value), f"{_fmt(m.lo)} - {_fmt(m.hi)}",
-                "" if exact is None else _fmt(exact), "" if exact is None else _pct(m.value, exact), inside,
+                shown, "" if exact is None else _pct(m.value, exact), inside,
                 "" if t is None else f"{t:g}", "" if t is None else _pct(m.value, t),
                 "" if t is None or exact is None else _pct(exact, t)]) + " |")
+    unstable = [s.spec.name for s in result.systems if s.unstable is not None]
+    if unstable:
+        lines += ["", f"{', '.join(f'`{n}`' for n in unstable)}: the linear closed loop is unstable, so there is no "
+                      "exact value (NaN in metrics.csv's exact_* columns, the rightmost eigenvalue in its exact_note "
+                      "column), and the simulated values estimate no steady response either."]
     sources = [f"- {s.spec.name}: {s.spec.thesis.source}" + (f" ({s.spec.thesis.conditions})"
                                                               if s.spec.thesis.conditions else "")
                for s in result.systems if s.spec.thesis]
@@ -614,6 +630,10 @@ def _curve_markdown(sweep: CurveResult, result: StudyResult) -> list[str]:
                  f"- K2, K3, K4: the design's gains (kN/m, kNs/m); the controller's parameters (SI) are in "
                  f"`{spec.name}.csv`."]
         columns = [spec.vary, "q2", "K2", "K3", "K4", "acc", "dtl", "sws", "evaluated", "reason"]
+    unstable = sweep_report.unstable_count(sweep.points["reason"])
+    if unstable:
+        lines.append(f"- {unstable} of the {len(sweep.points)} points have an unstable closed loop: infeasible, with "
+                     "no criteria, and on no curve.")
     points = sweep.points[[c for c in dict.fromkeys(columns) if c in sweep.points.columns]]
     lines += ["", *_table(points.rename(columns={"acc": "ACC (m/s^2)", "dtl": "DTL (kN)", "sws": "SWS (m)"}))]
     return lines

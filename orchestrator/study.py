@@ -103,6 +103,8 @@ class SystemResult:
     exact_spectra: dict[str, np.ndarray] | None
     first_record: pd.DataFrame             # the recorded time histories of the first seed
     batch_ms: dict[str, np.ndarray] | None = None  # criterion -> band mean square of every batch, seed by seed
+    unstable: complex | None = None        # a linear system whose closed loop is unstable: its rightmost
+                                           # eigenvalue, 1/s (exact is then None: it has no exact values)
 
 
 @dataclass
@@ -317,14 +319,20 @@ def _combine(spec: SystemSpec, seeds: list[_SeedResult], scenario: Scenario) -> 
     load = np.mean(np.stack([s.periodograms["DTL"] for s in seeds]), axis=0)
     spectra = {"ACC": acc * psd_weight(f, a.weighting), "DTL": load * SCALE["DTL"] ** 2}
 
-    exact, exact_spectra = _exact(spec, f, a)
+    try:
+        exact, exact_spectra = _exact(spec, f, a)
+        unstable = None
+    except linear.UnstableClosedLoop as exc:
+        exact, exact_spectra, unstable = None, None, exc.eigenvalue
     return SystemResult(spec=spec, metrics=metrics, per_seed=per_seed, exact=exact, frequency=f,
-                        spectra=spectra, exact_spectra=exact_spectra, first_record=seeds[0].record, batch_ms=batch_ms)
+                        spectra=spectra, exact_spectra=exact_spectra, first_record=seeds[0].record, batch_ms=batch_ms,
+                        unstable=unstable)
 
 
 def _exact(spec: SystemSpec, f: np.ndarray, a) -> tuple[dict | None, dict | None]:
     """Exact criteria and spectra (on the grid f) of a linear system on a generated road, else (None, None).
-    A half car's are at the end its result is about, with the rear road exactly delayed."""
+    A half car's are at the end its result is about, with the rear road exactly delayed. Raises
+    linear.UnstableClosedLoop for a linear system that is unstable."""
     model, road = linear_model(spec), road_psd(spec)
     if model is None or road is None:
         return None, None
@@ -492,7 +500,7 @@ def _preview_designs(spec: PreviewDesignSpec, scenario: Scenario, pool, status) 
     try:
         designs = preview.compare_designs(road, V, spec.uncorrelated, spec.correlated, spec.pade,
                                           alpha=spec.alpha, band=a.band, weighting=a.weighting)
-    except ValueError as exc:
+    except (ValueError, linear.UnstableClosedLoop) as exc:
         raise SimulationError(f"sweep '{spec.name}': {exc}") from None
     curves = None
     if spec.sws is not None:
@@ -527,7 +535,8 @@ def run_sweep(spec: SweepSpec, status: Callable[[str], None] | None = None) -> S
             status(f"sweep {spec.name}: {law}, {spec.points} designs at SWS = {spec.sws:g} m")
         try:
             curves[law] = control_sweep.equal_workspace(law, q1, sws=spec.sws, road=road, V=V, alpha=spec.alpha)
-        except ValueError as exc:  # e.g. no stabilising start gains, no Riccati solution (LinAlgError)
+        except (ValueError, linear.UnstableClosedLoop) as exc:  # e.g. no stabilising start gains, no Riccati
+            # solution (LinAlgError), a design whose evaluated loop is unstable
             raise SimulationError(f"sweep '{spec.name}', law '{law}': {exc}") from None
     usable, omitted = {}, []
     for law, frame in curves.items():
@@ -824,7 +833,7 @@ def _weight_point(spec: WeightSweepSpec, value: float, scenario: Scenario) -> di
                 raise _Unusable(f"no q2 gives SWS = {spec.sws:g} m")
             weights["q2"] = 10.0**x
         design, parameters, c, how = _design_and_evaluate(spec, weights, scenario)
-    except _Unusable as exc:
+    except (_Unusable, linear.UnstableClosedLoop) as exc:
         return {**row, "acc": np.nan, "dtl": np.nan, "sws": np.nan, "reason": str(exc)}
     reason = ""
     if not design.converged:
@@ -866,7 +875,8 @@ def _design_and_evaluate(spec: WeightSweepSpec, weights: dict, scenario: Scenari
 
 
 def _evaluate(spec: SystemSpec, scenario: Scenario):
-    """Criteria of a system: exact where it is linear on a generated road, else from co-simulating the first seed."""
+    """Criteria of a system: exact where it is linear on a generated road (linear.UnstableClosedLoop if its
+    loop is unstable), else from co-simulating the first seed."""
     model, road = linear_model(spec), road_psd(spec)
     a, sim = scenario.analysis, scenario.simulation
     if model is not None and road is not None:

@@ -224,6 +224,8 @@ def _on_contour(claim: SweepCheck, result: DesignSweepResult, scenario):
     miss = row["sws"] / target - 1.0
     table = {**{_short(p): v for p, v in claim.at.items()}, "ACC (m/s^2)": row["acc"], "DTL (kN)": row["dtl"],
              "SWS (m)": row["sws"], "target SWS (m)": target, "SWS vs target (%)": 100 * miss}
+    if row["reason"]:  # e.g. an unstable closed loop: no SWS to compare
+        return "not reproduced", f"the design {_where(claim.at)}: {row['reason']}.", pd.DataFrame([table])
     why = (f"the design {_where(claim.at)} has SWS {row['sws']:.5g} m ({row['evaluated']}), {_pct(miss)} from the "
            f"contour's {target:g} m (allowed +-{100 * claim.rtol:g} %)")
     # the contour's own member at the design's axis values (interpolated along the curve axis)

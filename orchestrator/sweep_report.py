@@ -17,10 +17,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from . import contour  # noqa: E402
+from . import contour, linear  # noqa: E402
 from .sweeps import DERIVED, DesignSweepResult, _short  # noqa: E402
 
-__all__ = ["write", "markdown"]
+__all__ = ["write", "markdown", "unstable_count"]
 
 UNITS = {"acc": "ACC, m/s$^2$", "dtl": "DTL, kN", "sws": "SWS, m"}
 #: Shown in thesis units on the plots (the CSV stays SI).
@@ -188,8 +188,11 @@ def markdown(result: DesignSweepResult) -> list[str]:
     points = result.points
     failed = int((points["status"] == "failed").sum())
     how = ", ".join(f"{n} {k}" for k, n in points["evaluated"].replace("", "none").value_counts().items())
+    unstable = unstable_count(points["reason"])
+    aside = " (infeasible: no criteria, on no curve)" if unstable else ""
     lines.append(f"- {len(points)} points ({how}): {result.from_store} from the point store, {result.ran} run now"
                  + (f" (store `{result.store}`)" if result.store else "") + f"; {failed} failed, "
+                 f"{unstable} with an unstable closed loop{aside}, "
                  f"{int((points['reason'] != '').sum())} not used in all.")
     lines += [f"- {n}" for n in result.notes]
     lines += ["", f"![{spec.name}]({spec.name}.png)", ""]
@@ -206,6 +209,11 @@ def markdown(result: DesignSweepResult) -> list[str]:
     lines += [f"Points (all {len(points)} in `{spec.name}.csv`):" if len(points) > 40 else "Points:", "",
               *_table(_trim(shown.rename(columns={"acc": "ACC (m/s^2)", "dtl": "DTL (kN)", "sws": "SWS (m)"})))]
     return lines
+
+
+def unstable_count(reasons) -> int:
+    """How many of a sweep's points were set aside for an unstable closed loop (their reason says so)."""
+    return int(pd.Series(reasons, dtype=object).astype(str).str.contains(linear.UNSTABLE, regex=False).sum())
 
 
 def _trim(frame: pd.DataFrame, n: int = 40) -> pd.DataFrame:

@@ -59,13 +59,14 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
-from . import contour
+from . import contour, linear
 
 __all__ = ["DesignSweepSpec", "SweepCheck", "DesignSweepResult", "Options", "using", "options", "run",
            "PointStore", "execute", "system_at", "SECTIONS", "DERIVED", "SWEEP_CHECKS", "STORE_VERSION"]
 
-#: Bumped whenever stored records would no longer mean what they did.
-STORE_VERSION = 1
+#: Bumped whenever stored records would no longer mean what they did (2: unstable exact points
+#: are infeasible, no longer stored with criteria).
+STORE_VERSION = 2
 #: Where a parameter goes: the system's vehicle, controller, road, or the design weights.
 SECTIONS = ("parameters", "controller_parameters", "road", "weights")
 #: Derived parameters: what each sets, and from what.
@@ -464,6 +465,8 @@ def evaluate_point(spec: DesignSweepSpec, point: dict, scenario) -> dict:
             extra, reason = {}, ""
     except study._Unusable as exc:
         raise RuntimeError(str(exc)) from None
+    except linear.UnstableClosedLoop as exc:  # evaluated, and infeasible: no criteria
+        return {"acc": math.nan, "dtl": math.nan, "sws": math.nan, "evaluated": "exact", "reason": str(exc)}
     return {"acc": float(c.acc), "dtl": float(c.dtl), "sws": float(c.sws), "evaluated": how, "reason": reason,
             **extra}
 
@@ -512,21 +515,23 @@ def _exact(spec: DesignSweepSpec, points: list[dict], scenario) -> bool:
     return True
 
 
-def _exact_batch(spec: DesignSweepSpec, points: list[dict], scenario) -> np.ndarray:
-    """Exact criteria (P, 3) of the points, batched by road."""
+def _exact_batch(spec: DesignSweepSpec, points: list[dict], scenario) -> tuple[np.ndarray, np.ndarray]:
+    """Exact criteria (P, 3) of the points, batched by road (NaN where the closed loop is
+    unstable), and the rightmost eigenvalue of each point's closed loop (P,)."""
     from . import study
     a = scenario.analysis
     systems = [system_at(spec, p, scenario)[0] for p in points]
+    models = [study.linear_model(s) for s in systems]
     out = np.empty((len(points), 3))
     groups: dict = {}
     for i, s in enumerate(systems):
         road = study.road_psd(s)
         groups.setdefault(repr(road), (road, []))[1].append(i)
     for road, members in groups.values():
-        models = [study.linear_model(systems[i]) for i in members]
-        out[members] = contour.batch_criteria(models, road, [systems[i].road_values["V"] for i in members],
+        out[members] = contour.batch_criteria([models[i] for i in members], road,
+                                              [systems[i].road_values["V"] for i in members],
                                               band=a.band, weighting=a.weighting)
-    return out
+    return out, contour.rightmost_eigenvalues(models)
 
 
 # --------------------------------------------------------------- results
@@ -613,11 +618,12 @@ def _exact_records(spec, points: list[dict], keys: list[str], scenario, store: P
     if not todo:
         return
     start = time.perf_counter()
-    values = _exact_batch(spec, [p for p, _ in todo], scenario)
+    values, rightmost = _exact_batch(spec, [p for p, _ in todo], scenario)
     seconds = (time.perf_counter() - start) / len(todo)
     store.add([{"key": k, "label": k, "status": "done", "seconds": seconds,
                 "result": {"acc": float(v[0]), "dtl": float(v[1]), "sws": float(v[2]), "evaluated": "exact",
-                           "reason": ""}} for (_, k), v in zip(todo, values)])
+                           "reason": linear.unstable_reason(e) if linear.unstable(e) else ""}}
+               for (_, k), v, e in zip(todo, values, rightmost)])
 
 
 def _run_grid(spec, scenario, store, jobs, status, opts) -> pd.DataFrame:
@@ -671,15 +677,25 @@ def _run_contour(spec, scenario, store, jobs, status, opts):
             cases = [targets[i][0] for i, _ in todo]
             goal = np.array([targets[i][1] for i, _ in todo])
 
+            unstable_at: dict[int, tuple[float, complex]] = {}  # member -> where its search met an unstable loop
+
             def evaluate(x, index):
-                return _exact_batch(spec, [{**cases[j], spec.solve: float(v)} for j, v in zip(index, x)], scenario)
+                crit, rightmost = _exact_batch(spec, [{**cases[j], spec.solve: float(v)} for j, v in zip(index, x)],
+                                               scenario)
+                for j, v, e in zip(index, x, rightmost):
+                    if linear.unstable(e):
+                        unstable_at.setdefault(int(j), (float(v), e))
+                return crit
 
             x, crit = contour.solve_batch(evaluate, goal, low, high)
             seconds = (time.perf_counter() - start) / len(todo)
             records = []
-            for (i, key), xi, c, t in zip(todo, x, crit, goal):
+            for j, ((i, key), xi, c, t) in enumerate(zip(todo, x, crit, goal)):
                 reason = "" if np.isfinite(xi) else (f"no {_short(spec.solve)} in [{low:g}, {high:g}] gives "
                                                      f"SWS = {t:g} m")
+                if not np.isfinite(xi) and j in unstable_at:
+                    at, e = unstable_at[j]
+                    reason = f"at {_short(spec.solve)} = {at:.6g}: {linear.unstable_reason(e)}"
                 records.append({"key": key, "label": key, "status": "done", "seconds": seconds, "result": {
                     spec.solve: float(xi), "acc": float(c[0]), "dtl": float(c[1]), "sws": float(c[2]),
                     "evaluated": "exact" if not reason else "", "reason": reason}})

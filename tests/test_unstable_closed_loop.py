@@ -1,13 +1,21 @@
-"""No exact value for an unstable closed loop: the chapter-4 StateFeedback law with
-the sign of K_body_velocity flipped (and a half-car law likewise) is refused by the
-frequency-domain criteria, with its rightmost eigenvalue."""
+"""No exact value, and no ranking, for an unstable closed loop: the chapter-4
+StateFeedback law with the sign of K_body_velocity flipped (and a half-car law
+likewise) is refused by the frequency-domain criteria, reported as an unstable
+closed loop with its rightmost eigenvalue, and set aside as infeasible by exact
+sweeps and contours. The flipped system is co-simulated only for 0.32 s (its
+response grows, but stays small), so nothing here depends on divergence detection."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+import pandas as pd
 import pytest
 
-from orchestrator import contour, half_car, identify, linear, road_spectra
+from conftest import fmu_path
+from orchestrator import contour, half_car, identify, linear, report, road_spectra, scenario, study, sweep_report
+from orchestrator import sweeps
 from orchestrator.errors import ConfigError
 from orchestrator.scenario import thesis_tables
 
@@ -17,6 +25,43 @@ V = 20.0
 DESIGN = {"K_deflection": -7239.39, "K_body_road": 0.0, "K_road": 0.0, "K_wheel_velocity": -444.433,
           "K_body_velocity": 2355.64}
 FLIPPED = {**DESIGN, "K_body_velocity": -2355.64}
+
+HEAD = """
+title = "unstable closed loop"
+[road]
+G = 5e-6
+p = 2.5
+n_co = 0.005
+V = 20.0
+[simulation]
+duration = 0.32
+warmup = 0.0
+step = 0.002
+seeds = [1, 2]
+mode = "ordered"
+[analysis]
+ci = "seeds"
+band = [1.0, 15.0]
+[[systems]]
+name = "{name}"
+vehicle = "QuarterCarActive"
+controller = "StateFeedback"
+wiring = "controlled_quarter_car"
+parameters = {{ Ks = 0.0, Cs = 0.0, T_actuator = 0.0 }}
+controller_parameters = {{ {gains} }}
+"""
+
+
+@pytest.fixture(autouse=True)
+def fmus_built():
+    for name in ("Road", "QuarterCarActive", "StateFeedback"):
+        fmu_path(name)
+
+
+def write(tmp_path: Path, body: str = "", name: str = "flipped", gains: dict = FLIPPED) -> Path:
+    path = tmp_path / "s.toml"
+    path.write_text(HEAD.format(name=name, gains=", ".join(f"{k} = {v!r}" for k, v in gains.items())) + body)
+    return path
 
 
 def closed_loop(gains: dict) -> linear.StateSpace:
@@ -88,6 +133,150 @@ def test_a_destabilising_half_car_law_is_refused():
     assert info.value.eigenvalue == pytest.approx(expected, rel=1e-12)
     with pytest.raises(linear.UnstableClosedLoop):  # with the FMU's Pade rear road too
         half_car.criteria(half_car.pade_rear_road(model, V), ROAD, V)
+
+
+# ------------------------------------------------------------- study level
+
+def test_study_and_report_say_unstable_closed_loop_never_a_number(tmp_path):
+    sc = scenario.load(write(tmp_path))
+    spec = sc.systems[0]
+    expected = rightmost(study.linear_model(spec).A)
+    with pytest.raises(linear.UnstableClosedLoop):
+        study._exact(spec, np.linspace(0.0, 20.0, 11), sc.analysis)
+    result = study.run(sc, jobs=1)
+    flipped = result.systems[0]
+    assert flipped.exact is None and flipped.exact_spectra is None
+    assert flipped.unstable == pytest.approx(expected, rel=1e-12)
+
+    out = tmp_path / "out"
+    report.write(result, out)
+    verdict = f"unstable closed loop (rightmost eigenvalue {expected:+.3g} 1/s)"
+    rows = [line for line in (out / "report.md").read_text().splitlines()
+            if line.startswith(("| flipped | ACC", "| flipped | DTL", "| flipped | SWS"))]
+    assert len(rows) == 3
+    for line in rows:
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        assert verdict in cells[4]                # the exact column
+        assert cells[5] == "" and cells[6] == "n/a"  # no comparison, and never "yes"
+    metrics = pd.read_csv(out / "metrics.csv")
+    for c in ("ACC", "DTL", "SWS"):
+        assert metrics[f"exact_{c}"].dtype == float and metrics[f"exact_{c}"].isna().all()
+        assert np.isfinite(metrics[c]).all()      # the simulated columns stay numbers
+    assert metrics["exact_note"].tolist() == [verdict]
+
+
+def test_a_stable_system_has_no_note(tmp_path):
+    result = study.run(scenario.load(write(tmp_path, name="design", gains=DESIGN)), jobs=1)
+    assert result.systems[0].unstable is None and result.systems[0].exact is not None
+    table = report.metrics_table(result)
+    assert "exact_note" not in table and np.isfinite(table["exact_ACC"]).all()
+
+
+# ------------------------------------------------------------------ sweeps
+
+GRID = """
+[[sweeps]]
+name = "kbv"
+kind = "grid"
+system = "flipped"
+[sweeps.axes]
+"controller_parameters.K_body_velocity" = [-2355.64, -1000.0, -500.0, 500.0, 1000.0, 2355.64]
+"controller_parameters.K_wheel_velocity" = [-444.433, -200.0]
+[[sweeps.claims]]
+check = "largest_gain"
+text = "The curve of the softer wheel-velocity gain gains most."
+parameter = "controller_parameters.K_wheel_velocity"
+"""
+
+
+def test_exact_sweep_sets_unstable_points_aside_and_ranks_only_stable_ones(tmp_path):
+    sc = scenario.load(write(tmp_path, GRID))
+    result = sweeps.run(sc.sweeps[0], sc)
+    points = result.points
+    assert len(points) == 12 and (points["evaluated"] == "exact").all() and (points["status"] == "done").all()
+    kbv, kwv = "controller_parameters.K_body_velocity", "controller_parameters.K_wheel_velocity"
+    for _, row in points.iterrows():
+        model = closed_loop({**DESIGN, "K_body_velocity": row[kbv], "K_wheel_velocity": row[kwv]})
+        e = rightmost(model.A)
+        if e.real >= 0:
+            assert row["reason"] == f"unstable closed loop (rightmost eigenvalue {e:+.3g} 1/s)", row.to_dict()
+            assert np.isnan([row["acc"], row["dtl"], row["sws"]]).all()
+        else:
+            assert row["reason"] == ""
+            assert (row["acc"], row["dtl"], row["sws"]) == pytest.approx(tuple(linear.criteria(
+                model, ROAD, V, f_band=(1.0, 15.0))), rel=1e-10)
+    unstable = points[points["reason"] != ""]
+    assert set(unstable[kbv]) == {-2355.64, -1000.0, -500.0}  # every negative gain, on both curves
+    # never on a curve, never ranked: the least ACC of each curve is that of its stable points
+    for name, frame in result.curve_frames().items():
+        assert len(frame) == 3 and (frame[kbv] > 0).all(), name
+    table = result.findings[0].numbers
+    stable = points[points["reason"] == ""]
+    for _, row in table.iterrows():
+        own = stable[stable[kwv] == row["K_wheel_velocity"]]
+        assert row["least ACC (m/s^2)"] == pytest.approx(own["acc"].min())
+        assert row["first ACC (m/s^2)"] == pytest.approx(own.sort_values(kbv)["acc"].iloc[0])
+    text = "\n".join(sweep_report.markdown(result))
+    assert "6 with an unstable closed loop" in text and "6 not used in all" in text
+    sweep_report.write(result, tmp_path)
+    written = pd.read_csv(tmp_path / "kbv.csv")
+    assert written["acc"].isna().sum() == 6 and written["reason"].str.startswith("unstable closed loop").sum() == 6
+
+
+def test_stored_unstable_points_keep_their_reason(tmp_path):
+    sc = scenario.load(write(tmp_path, GRID))
+    with sweeps.using(sweeps.Options(store=tmp_path / "store")):
+        first = sweeps.run(sc.sweeps[0], sc)
+        again = sweeps.run(sc.sweeps[0], sc)
+    assert again.from_store == 12 and again.ran == 0
+    assert again.points["reason"].str.startswith("unstable closed loop").sum() == 6
+    pd.testing.assert_frame_equal(first.points, again.points)
+
+
+CONTOUR = """
+[[sweeps]]
+name = "contour"
+kind = "contour"
+system = "flipped"
+axes = { "controller_parameters.K_wheel_velocity" = [-444.433, -200.0, 500.0, 1000.0] }
+solve = "controller_parameters.K_body_velocity"
+range = [300.0, 3000.0]
+sws = 0.026
+lines = [300.0, 2000.0]
+[[sweeps.claims]]
+check = "select"
+text = "The least ACC at SWS 0.026 m."
+rule = "least_acc"
+thesis = { ACC = 0.95, DTL = 2.1, source = "not the thesis: a number to compare with" }
+rtol = 0.5
+[[sweeps.claims]]
+check = "on_contour"
+text = "A design off the stable range."
+at = { "controller_parameters.K_wheel_velocity" = 500.0, "controller_parameters.K_body_velocity" = 1000.0 }
+rtol = 0.01
+"""
+
+
+def test_exact_contour_solves_only_stable_members(tmp_path):
+    sc = scenario.load(write(tmp_path, CONTOUR))
+    result = sweeps.run(sc.sweeps[0], sc)
+    kwv, kbv = "controller_parameters.K_wheel_velocity", "controller_parameters.K_body_velocity"
+    points = result.points.set_index(kwv)
+    for value in (500.0, 1000.0):  # unstable over the whole range: the search meets it at once
+        e = rightmost(closed_loop({**DESIGN, "K_wheel_velocity": value, "K_body_velocity": 300.0}).A)
+        assert points.loc[value, "reason"] == (f"at K_body_velocity = 300: unstable closed loop "
+                                               f"(rightmost eigenvalue {e:+.3g} 1/s)")
+        assert np.isnan(points.loc[value, ["acc", "dtl", "sws", kbv]].to_numpy(dtype=float)).all()
+    for value in (-444.433, -200.0):
+        assert points.loc[value, "reason"] == "" and points.loc[value, "sws"] == pytest.approx(0.026, rel=1e-3)
+    lines = result.lines
+    assert (lines[lines[kwv] > 0]["reason"].str.startswith("unstable closed loop")).all()
+    assert (lines[lines[kwv] < 0]["reason"] == "").all()
+    chosen = result.findings[0].numbers
+    assert set(chosen["K_wheel_velocity"]) <= {-444.433, -200.0}
+    off = result.findings[1]
+    assert off.verdict == "not reproduced" and "unstable closed loop (rightmost eigenvalue" in off.why
+    assert "2 with an unstable closed loop" in "\n".join(sweep_report.markdown(result))
 
 
 # --------------------------------------------------------------- identify
