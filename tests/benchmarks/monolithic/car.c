@@ -22,7 +22,7 @@ void car_road(void *p, double height, double velocity, double d_height, double d
 
 void car_measure(void *p, double *wheel_velocity, double *body_velocity) {
     FmuInstance *m = p;
-    fmu_before_get(m);
+    fmu_before_get(m, "direct");
     *wheel_velocity = m->r[R_wheel_velocity];
     *body_velocity = m->r[R_body_velocity];
 }
@@ -35,7 +35,7 @@ void car_demand(void *p, double demand) {
 
 void car_record(void *p, double *row) {
     FmuInstance *m = p;
-    fmu_before_get(m);
+    fmu_before_get(m, "direct");
     row[0] = m->r[R_body_acceleration];
     row[1] = m->r[R_tyre_load];
     row[2] = m->r[R_suspension_deflection];

@@ -12,7 +12,7 @@ double ctrl_demand(void *p, double wheel_velocity, double body_velocity) {
     m->r[R_wheel_velocity] = wheel_velocity;
     m->r[R_body_velocity] = body_velocity;
     m->outputs_stale = 1;
-    fmu_before_get(m);
+    fmu_before_get(m, "direct");
     return m->r[R_damping_demand];
 }
 

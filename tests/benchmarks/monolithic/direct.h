@@ -27,7 +27,7 @@ static FmuInstance *direct_new(void) {
 }
 
 static int direct_start(FmuInstance *m) {
-    if (fmu_initial_values(m) > fmi2Warning) return 1;
+    if (fmu_initial_values(m, "direct_start") > fmi2Warning) return 1;
     m->state = FMU_STEP_COMPLETE;
     return 0;
 }

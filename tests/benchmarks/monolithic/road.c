@@ -13,7 +13,7 @@ int road_start(void *p) { return direct_start(p); }
 
 void road_outputs(void *p, double *height, double *velocity, double *d_height, double *d_velocity) {
     FmuInstance *m = p;
-    fmu_before_get(m);
+    fmu_before_get(m, "direct");
     *height = m->r[R_front_height];
     *velocity = m->r[R_front_velocity];
     if (d_height) m->model->hooks->output_derivative(m, R_front_height, 1, d_height);
