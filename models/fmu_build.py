@@ -6,6 +6,11 @@ table (`variables.h`), the amalgamated translation unit (`fmu.c`) and
 `modelDescription.xml` (with lxml), compiles the binary with gcc and packs the
 FMU with its sources, so `fmpy compile` can rebuild it.
 
+An output (or local) may carry `limit = "<parameter>"`: after every
+communication step the runtime fails the step when |value| exceeds that Real
+parameter (fmu_check_limits, models/runtime), so a diverging response stops
+inside the FMU, in every importer.
+
     python models/fmu_build.py models/QuarterCarPassive --out fmus
 """
 
@@ -59,7 +64,7 @@ BASIC_TYPES = {"Real", "Integer", "Boolean", "String"}
 CAUSALITIES = {"parameter", "calculatedParameter", "input", "output", "local"}
 VARIABILITIES = {"constant", "fixed", "tunable", "discrete", "continuous"}
 VARIABLE_KEYS = {"name", "vr", "type", "causality", "variability", "start", "unit", "min", "max",
-                 "description", "depends"}
+                 "description", "depends", "limit"}
 MODEL_KEYS = {"name", "description", "states", "discrete", "can_interpolate_inputs",
               "max_output_derivative_order", "sources", "experiment"}
 C_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
@@ -82,6 +87,7 @@ class Variable:
     max: float | None
     description: str
     depends: list[str]
+    limit: str | None = None  # a Real parameter bounding |value| after every step (fmu_check_limits)
     index: int = 0       # 1-based position in ModelVariables
     slot: int = 0        # index in the C array of its basic type
 
@@ -224,8 +230,12 @@ def _parse_variables(model: Model, rows: list, where: str) -> None:
             if isinstance(start, (int, float)) and not isinstance(start, bool):
                 _require((lo is None or start >= lo) and (hi is None or start <= hi), where,
                          f"{at}.start = {start} is outside [{lo}, {hi}]")
+        limit = row.get("limit")
+        _require(limit is None or (isinstance(limit, str) and vtype == "Real" and causality in ("output", "local")),
+                 where, f"{at}.limit must name a parameter, and is only for Real outputs and locals")
         var = Variable(name=name, vr=vr, type=vtype, causality=causality, variability=variability, start=start,
-                       unit=unit, min=lo, max=hi, description=row.get("description", ""), depends=depends)
+                       unit=unit, min=lo, max=hi, description=row.get("description", ""), depends=depends,
+                       limit=limit)
         var.index = len(model.variables) + 1
         var.slot = slots[var.basic_type]
         slots[var.basic_type] += 1
@@ -237,6 +247,11 @@ def _parse_variables(model: Model, rows: list, where: str) -> None:
         for dep in v.depends:
             _require(dep in by_name and by_name[dep].causality == "input", where,
                      f"variable '{v.name}': depends names '{dep}', which is not an input")
+        if v.limit is not None:
+            bound = by_name.get(v.limit)
+            _require(bound is not None and bound.type == "Real" and bound.causality == "parameter"
+                     and bound.min is not None and bound.min > 0, where,
+                     f"variable '{v.name}': limit names '{v.limit}', which is not a Real parameter with min > 0")
     if model.states:
         step = by_name.get("integrator_step")
         _require(step is not None and step.type == "Real" and step.causality == "parameter", where,
@@ -287,6 +302,11 @@ def variables_header(model: Model) -> str:
     for k, v in enumerate(model.variables):
         index[v.vr] = k
     out.append("static const int FMU_VR_INDEX[] = {" + ", ".join(map(str, index)) + "};")
+    position = {v.name: k for k, v in enumerate(model.variables)}
+    limits = [f"{{{k}, {position[v.limit]}}}" for k, v in enumerate(model.variables) if v.limit]
+    out.append(f"enum {{ FMU_N_LIMITS = {len(limits)} }};")
+    if limits:  # C has no empty arrays: without limits the model points nowhere
+        out.append("static const FmuLimit FMU_LIMITS[] = {" + ", ".join(limits) + "};")
     out += ["", "#endif", ""]
     return "\n".join(out)
 
@@ -307,6 +327,7 @@ static const FmuModel fmu_model = {{
     FMU_N_REAL, FMU_N_INTEGER, FMU_N_BOOLEAN, FMU_N_STRING,
     FMU_N_STATES, FMU_N_DISCRETE, {step}, {model.max_output_derivative_order},
     &model_hooks,
+    {"FMU_LIMITS" if any(v.limit for v in model.variables) else "NULL"}, FMU_N_LIMITS,
 }};
 
 static const FmuModel *fmu_the_model(void) {{ return &fmu_model; }}

@@ -3,6 +3,8 @@ the last bit: both make the same FMI calls in the same order."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -50,17 +52,20 @@ def test_native_core_without_input_derivatives_equals_the_python_master():
 
 
 def test_a_failing_step_is_reported_with_its_logged_reason():
-    """An integrator step far beyond RK4's stability limit makes the states overflow:
-    the FMU refuses the step, and both engines say which, when and why."""
+    """An integrator step far beyond RK4's stability limit makes the states overflow
+    within one long communication step (200 internal steps, before the deflection
+    limit can be checked): the FMU refuses the step, and both engines say which,
+    when and why, naming an output the overflow reached."""
     system = System([Component("road", fmu_path("Road"), {"V": 20.0}),
                      Component("car", fmu_path("QuarterCarPassive"), {"integrator_step": 0.1})], ROAD)
     messages = []
     for engine in ("python", "native"):
         with pytest.raises(SimulationError) as info:
-            simulate(system, 60.0, 0.1, ["car.tyre_load"], engine=engine)
+            simulate(system, 60.0, 20.0, ["car.tyre_load"], engine=engine)
         messages.append(str(info.value))
-        assert "component 'car' (QuarterCarPassive): fmi2DoStep at t = " in messages[-1]
-        assert "the states became non-finite" in messages[-1]
+        assert "component 'car' (QuarterCarPassive): fmi2DoStep at t = 0 s failed" in messages[-1]
+        assert "the states became non-finite in the step from t = 0 ('" in messages[-1]
+        assert re.search(r"\('\w+' = -?(nan|inf) at t = 20 s\)", messages[-1]), messages[-1]
     assert messages[0] == messages[1]
 
 

@@ -34,6 +34,14 @@ typedef struct {
     double min, max;
 } FmuVariable;
 
+/* A computed Real that a Real parameter bounds: after each communication step
+   |value| <= that parameter's value, else the step fails (the response
+   diverges). Declared with `limit` in variables.toml. */
+typedef struct {
+    int variable;             /* index in variables of the bounded Real */
+    int parameter;            /* index in variables of the parameter bounding it */
+} FmuLimit;
+
 /* The instance lifecycle of FMI 2.0 Co-Simulation (one bit each, for masks). */
 typedef enum {
     FMU_INSTANTIATED = 1 << 0,
@@ -80,6 +88,8 @@ typedef struct {
     int integrator_step_slot; /* Real slot of the integrator step, -1 when n_states == 0 */
     int max_output_derivative_order;
     const struct FmuHooks *hooks;
+    const FmuLimit *limits;   /* checked after every step; NULL when n_limits == 0 */
+    size_t n_limits;
 } FmuModel;
 
 struct FmuInstance {

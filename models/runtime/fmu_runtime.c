@@ -420,6 +420,42 @@ static int fmu_states_finite(const FmuInstance *m) {
     return 1;
 }
 
+/* The states overflowed inside the step: name an output they reach (the
+   outputs hook is NaN-safe, as the derivatives it shares code with must be),
+   so that the importer learns which variable, not only that one did. */
+static fmi2Status fmu_nonfinite_states(FmuInstance *m, double tc, double h) {
+    const FmuVariable *v = NULL;
+    if (m->model->hooks->outputs && m->model->hooks->outputs(m, tc + h, m->x) <= fmi2Warning)
+        v = fmu_nonfinite_result(m);
+    m->outputs_stale = 1;
+    if (!v)
+        return fmu_fail(m, "fmi2DoStep: the states became non-finite in the step from t = %.17g; "
+                           "reduce integrator_step or check the parameters", tc);
+    return fmu_fail(m, "fmi2DoStep: the states became non-finite in the step from t = %.17g ('%s' = %g at "
+                       "t = %.9g s); reduce integrator_step or check the parameters", tc, v->name, m->r[v->slot],
+                    tc + h);
+}
+
+/* A diverging response (an unstable closed loop, an integrator step too long
+   for the stiffness) stays finite for a long time and would hand out huge,
+   wrong values that look like a result. The check lives here, not in a
+   master, so every importer gets fmi2Error and a log line; it runs once per
+   communication step on the few outputs the table bounds (`limit`), which
+   costs a compare each, where a check per RK4 stage would cost four. */
+static fmi2Status fmu_check_limits(FmuInstance *m) {
+    const FmuModel *md = m->model;
+    for (size_t k = 0; k < md->n_limits; k++) {
+        const FmuVariable *v = &md->variables[md->limits[k].variable];
+        const FmuVariable *p = &md->variables[md->limits[k].parameter];
+        if (fabs(m->r[v->slot]) > m->r[p->slot])
+            return fmu_fail(m, "fmi2DoStep: '%s' = %.6g at t = %.9g s is beyond %s = %g: the response "
+                               "diverges (an unstable closed loop, or integrator_step too long for the parameters; "
+                               "raise %s if such a value is physical)",
+                            v->name, m->r[v->slot], m->time, p->name, m->r[p->slot], p->name);
+    }
+    return fmi2OK;
+}
+
 /* Two times name the same communication point when they differ by rounding. */
 static int fmu_same_time(double a, double b) {
     return fabs(a - b) <= 1e-9 * fmax(1.0, fmax(fabs(a), fabs(b)));
@@ -465,13 +501,13 @@ static fmi2Status fmu_do_step(FmuInstance *m, double tc, double h) {
         }
         if (md->n_states) fmu_rk4(m, t, t_next - t);
     }
-    if (!fmu_states_finite(m))
-        return fmu_fail(m, "fmi2DoStep: the states became non-finite in the step from t = %.17g; "
-                           "reduce integrator_step or check the parameters", tc);
+    if (!fmu_states_finite(m)) return fmu_nonfinite_states(m, tc, h);
     m->time = tc + h;
     fmu_clear_input_derivatives(m);
     m->outputs_stale = 1;
-    return fmu_worst(status, fmu_update_outputs(m, "fmi2DoStep"));
+    status = fmu_worst(status, fmu_update_outputs(m, "fmi2DoStep"));
+    if (status > fmi2Warning) return status;
+    return fmu_worst(status, fmu_check_limits(m));
 }
 
 /* ------------------------------------------------------------------ */

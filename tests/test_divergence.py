@@ -1,0 +1,194 @@
+"""A co-simulation whose response diverges stops, with one line naming the
+system, the variable and the time, and exit status 1.
+
+The check lives in the vehicle FMUs (models/runtime, fmu_check_limits): after
+every communication step a deflection beyond the FMU's `deflection_limit`,
+or a non-finite state, fails the step with fmi2Error and a log line, which
+the master turns into SimulationError."""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import shutil
+import subprocess
+import sys
+
+import pytest
+from fmpy.fmi1 import FMICallException
+
+from conftest import ROOT, Instance, fmu_path
+from orchestrator import scenario
+from orchestrator.errors import SimulationError
+from orchestrator.master import simulate
+
+FLIPPED = """
+title = "Table 9.1's limited-state law with the sign of K_body_velocity flipped: an unstable closed loop"
+road = { G = 5e-6, p = 2.5, n_co = 0.005, V = 20.0 }
+simulation = { duration = 5.12, warmup = 0.0, step = 0.002, seeds = [1, 2] }
+analysis = { band = [1.0, 15.0], ci = "batch_means", batches = 2 }
+[[systems]]
+name = "flipped"
+vehicle = "QuarterCarActive"
+controller = "StateFeedback"
+controller_parameters = { K_deflection = -7239.39, K_wheel_velocity = -444.433, K_body_velocity = -2355.64 }
+"""
+
+LINE = re.compile(r"error: system 'flipped', seed 1: component 'car' \(QuarterCarActive\): "
+                  r"fmi2DoStep at t = (?P<start>[0-9.]+) s failed: fmi2DoStep: 'suspension_deflection' = "
+                  r"(?P<value>-?[0-9.]+) at t = (?P<end>[0-9.]+) s is beyond deflection_limit = 10: "
+                  r"the response diverges \(.*\)")
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    return subprocess.run([sys.executable, "-m", "orchestrator", "run", *args], cwd=ROOT, env=env,
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_a_diverging_system_stops_with_one_line_and_status_1_also_on_worker_processes(tmp_path):
+    path = tmp_path / "flipped.toml"
+    path.write_text(FLIPPED)
+    lines = {}
+    for jobs in ("1", "2"):
+        out = tmp_path / f"out{jobs}"
+        out.mkdir()
+        for name in ("metrics.csv", "report.md"):  # an earlier run's results must not outlive this one
+            (out / name).write_text("earlier run\n")
+        done = run_cli(str(path), "--out", str(out), "--jobs", jobs)
+        assert done.returncode == 1, done.stderr
+        assert done.stdout == ""
+        assert len(done.stderr.splitlines()) == 1, done.stderr
+        match = LINE.fullmatch(done.stderr.rstrip("\n"))
+        assert match, done.stderr
+        start, end, value = float(match["start"]), float(match["end"]), float(match["value"])
+        assert end == pytest.approx(start + 0.002) and 0.5 < end < 5.12
+        assert 10.0 < abs(value) < 11.0  # stopped at the first step beyond the bound, not at 1e64
+        assert not out.exists() or not any(out.iterdir()), "a result that looks complete was written"
+        lines[jobs] = done.stderr
+    assert lines["1"] == lines["2"]
+
+
+def test_the_design_sign_runs_to_the_end(tmp_path):
+    """The same law with the design's sign is stable: it runs through, with sane values."""
+    path = tmp_path / "design.toml"
+    path.write_text(FLIPPED.replace("K_body_velocity = -2355.64", "K_body_velocity = 2355.64")
+                    .replace("flipped", "design"))
+    done = run_cli(str(path), "--out", str(tmp_path / "out"), "--jobs", "1", "--quiet")
+    assert done.returncode == 0, done.stderr
+    metrics = (tmp_path / "out" / "metrics.csv").read_text().splitlines()
+    row = dict(zip(metrics[0].split(","), metrics[1].split(",")))
+    assert row["system"] == "design" and 0.5 < float(row["ACC"]) < 2.0 and float(row["SWS"]) < 0.1
+
+
+def closed_loop_step(inst: Instance, t: float, h: float, gains: dict) -> None:
+    """One step of the StateFeedback law u = -K y around the car (none if no gains), on a 1.3 Hz road."""
+    x0, v0 = 0.01 * math.sin(2 * math.pi * 1.3 * t), 0.01 * 2 * math.pi * 1.3 * math.cos(2 * math.pi * 1.3 * t)
+    inst.set(road_height=x0, road_velocity=v0)
+    if gains:
+        y = dict(zip(gains, inst.get(*gains)))
+        inst.set(force_demand=-sum(k * y[name] for name, k in gains.items()))
+    inst.slave.doStep(t, h)
+
+
+def test_the_fmu_fails_the_step_that_diverges_with_one_log_line(unpack):
+    """Driven by fmpy alone, with the flipped law computed here: fmi2Error, one error
+    line naming the variable, its value, the time and the bound, and the Error state."""
+    folder, md = unpack("QuarterCarActive")
+    inst = Instance(folder, md)
+    try:
+        inst.initialize(Ks=0.0, Cs=0.0)
+        gains = {"suspension_deflection": -7239.39, "wheel_velocity": -444.433, "body_velocity": -2355.64}
+        h = 0.002
+        with pytest.raises(FMICallException) as info:
+            for k in range(5000):
+                last = inst.get("suspension_deflection", "body_road_displacement")
+                closed_loop_step(inst, k * h, h, gains)
+        assert info.value.status == 3  # fmi2Error
+        assert max(map(abs, last)) <= 10.0  # the step before was within the bound
+        [line] = inst.error_lines()
+        match = re.fullmatch(r"fmi2DoStep: '(suspension_deflection|body_road_displacement)' = (-?[0-9.]+) at "
+                             r"t = ([0-9.]+) s is beyond deflection_limit = 10: the response diverges .*", line)
+        assert match, line
+        assert abs(float(match[2])) > 10.0 and float(match[3]) == pytest.approx((k + 1) * h)
+        with pytest.raises(FMICallException):
+            inst.slave.doStep((k + 1) * h, h)
+        assert "fmi2DoStep is not allowed in state Error" in inst.error_lines()[-1]
+    finally:
+        inst.free()
+
+
+def test_the_bound_is_the_parameter(unpack):
+    """A stable passive car with a 5 mm bound on a 10 mm road stops at the first step
+    that ends beyond it; with the default it does not."""
+    folder, md = unpack("QuarterCarPassive")
+    for limit, stops in ((0.005, True), (None, False)):
+        inst = Instance(folder, md)
+        try:
+            inst.initialize(**({} if limit is None else {"deflection_limit": limit}))
+            deflections = []
+            try:
+                for k in range(3000):
+                    closed_loop_step(inst, k * 1e-3, 1e-3, {})
+                    deflections.append(inst.get("suspension_deflection")[0])
+                stopped = False
+            except FMICallException:
+                stopped = True
+            assert stopped == stops
+            if stops:
+                assert max(map(abs, deflections)) <= limit < abs(inst.get("suspension_deflection")[0])
+                assert "is beyond deflection_limit = 0.005" in inst.error_lines()[-1]
+            else:
+                assert len(deflections) == 3000 and max(map(abs, deflections)) > 0.005
+        finally:
+            inst.free()
+
+
+def test_an_integrator_step_too_long_is_stopped_as_a_divergence_by_both_engines():
+    """RK4 beyond its stability limit (integrator_step 0.1 s on a 65 rad/s wheel)
+    diverges step by step: the bound stops it long before the states overflow."""
+    from orchestrator.system import Component, Connection, System
+    system = System([Component("road", fmu_path("Road"), {"V": 20.0}),
+                     Component("car", fmu_path("QuarterCarPassive"), {"integrator_step": 0.1})],
+                    [Connection("road.front_height", "car.road_height"),
+                     Connection("road.front_velocity", "car.road_velocity")])
+    messages = []
+    for engine in ("python", "native"):
+        with pytest.raises(SimulationError) as info:
+            simulate(system, 60.0, 0.1, ["car.tyre_load"], engine=engine)
+        messages.append(str(info.value))
+    assert messages[0] == messages[1]
+    assert re.search(r"'suspension_deflection' = -?[0-9.]+ at t = [0-9.]+ s is beyond deflection_limit = 10",
+                     messages[0]), messages[0]
+
+
+def build_without_limits(model: str, tmp_path) -> str:
+    """The model's FMU built from its table with the deflection limits taken out:
+    the FMU as it was before they were declared."""
+    models = tmp_path / "models"
+    shutil.copytree(ROOT / "models" / model, models / model)
+    shutil.copytree(ROOT / "models" / "common", models / "common")
+    table = models / model / "variables.toml"
+    text = table.read_text().replace('limit = "deflection_limit"\n', "")
+    text = re.sub(r'\[\[variables\]\]\nname = "deflection_limit"\n.*?\n\n', "", text, flags=re.S)
+    assert "deflection_limit" not in text
+    table.write_text(text)
+    subprocess.run([sys.executable, str(ROOT / "models" / "fmu_build.py"), str(models / model),
+                    "--out", str(tmp_path / "fmus"), "--work", str(tmp_path / "build")],
+                   check=True, capture_output=True)
+    return str(tmp_path / "fmus" / f"{model}.fmu")
+
+
+def test_a_stable_system_gives_bit_identical_results_with_and_without_the_limits(tmp_path):
+    loaded = scenario.load(ROOT / "scenarios" / "ch4.toml")
+    spec = next(s for s in loaded.systems if s.name == "active-table9-1")
+    record = ["car.body_acceleration", "car.tyre_load", "car.suspension_deflection", "car.body_road_displacement",
+              "ctrl.force_demand"]
+    with_limits = spec.build(2)
+    without = spec.build(2)
+    car = next(c for c in without.components if c.name == "car")
+    car.fmu = build_without_limits("QuarterCarActive", tmp_path)
+    kwargs = dict(stop_time=30.0, step=0.002, record=record, record_from=10.0)
+    a, b = simulate(with_limits, **kwargs), simulate(without, **kwargs)
+    assert len(a) == 10001 and a.equals(b)
