@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["SingleSlope", "TwoSlope", "iso8608", "ISO8608_GD0", "ISO8608_N0"]
+__all__ = ["SingleSlope", "TwoSlope", "iso8608", "from_parameters", "ISO8608_GD0", "ISO8608_N0"]
 
 #: ISO 8608 reference wavenumber, cycles/m.
 ISO8608_N0 = 0.1
@@ -70,6 +70,20 @@ class _RoadPSD:
             raise ValueError("speed V must be positive")
         f = np.asarray(f, dtype=float)
         return self.psd_wavenumber(np.abs(f) / V) / V
+
+    def profile_rms(self, length: float, ds: float) -> float:
+        """Rms height, m, of the profile the Road FMU generates with period ``length`` and spacing ``ds``
+        (m): the harmonics n_k = k / length, k = 1 .. N/2 - 1 with N = length / ds, each of variance
+        S(n_k) / length. The first 1024 are summed (a power law without cut-off is dominated by the
+        first); the sum of the rest is, to the midpoint rule's accuracy, the integral of S from
+        1024.5 / length to (N/2 - 0.5) / length, taken on a log grid: cheap for N up to 2^26."""
+        dn, top = 1.0 / length, int(round(length / ds)) // 2 - 1
+        k = np.arange(1, min(top, 1024) + 1)
+        variance = float(np.sum(self.psd_wavenumber(k * dn))) * dn
+        if top > 1024:
+            n = np.geomspace(1024.5 * dn, (top + 0.5) * dn, 4001)
+            variance += float(np.trapezoid(self.psd_wavenumber(n), n))
+        return float(np.sqrt(variance))
 
 
 @dataclass(frozen=True)
@@ -138,3 +152,17 @@ def iso8608(road_class: str, n_co: float | None = None) -> SingleSlope:
     except KeyError:
         raise ValueError(f"unknown ISO 8608 class {road_class!r}; use A..H") from None
     return SingleSlope(G=gd0 * ISO8608_N0**2, p=2.0, n_co=n_co)
+
+
+def from_parameters(source: str, values: dict, iso_class: str) -> SingleSlope | TwoSlope | None:
+    """The form the Road FMU generates its profile from, given the FMU's parameter
+    values (``source`` and ``iso_class`` by item name), or None for a measured
+    profile or a step."""
+    n_co = values["n_co"] if values["n_co"] > 0 else None  # the FMU's 0 means no cut-off
+    if source == "single_slope":
+        return SingleSlope(G=values["G"], p=values["p"], n_co=n_co)
+    if source == "two_slope":
+        return TwoSlope(G=values["G"], n0=values["n0"], p1=values["p1"], p2=values["p2"], n_co=n_co)
+    if source == "iso8608":
+        return iso8608(iso_class, n_co=n_co)
+    return None

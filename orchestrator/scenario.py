@@ -23,6 +23,7 @@ from .master import MODES
 from .spectra import DEFAULT_BAND
 from .system import Component, Connection, System, did_you_mean, check_parameter, model_description
 from .weighting import WEIGHTINGS
+from . import road_spectra
 from . import scenario_values as read
 from .sweeps import DesignSweepSpec
 
@@ -36,6 +37,12 @@ __all__ = [
 #: Where `make fmus` puts the FMUs.
 FMU_DIR = Path(__file__).resolve().parent.parent / "fmus"
 ROAD_FMU = "Road"
+
+#: A vehicle FMU stops the run when a deflection passes its deflection_limit (a diverging response);
+#: where the road makes its 10 m default too tight, the loader sets it to this many times the road's
+#: amplitude: a stable car's deflection stays within a few amplitudes, and a diverging one passes any
+#: bound within a few e-folding times.
+DEFLECTION_MARGIN = 10.0
 
 #: The criteria (units: ACC m/s^2, DTL kN, SWS m).
 CRITERIA = ("ACC", "DTL", "SWS")
@@ -698,6 +705,8 @@ def _system(ctx, raw, k, sim, fmu_dir, names, scenario_road) -> SystemSpec:
         _wheelbase(ctx, raw, path, vehicle_values, road, road_values, adjustments)
     if ends == HALF_CAR_ENDS and "V" in vehicle_values:
         _vehicle_speed(ctx, path, parameters, vehicle_values, road_values, adjustments)
+    if "deflection_limit" in vehicle_values and "deflection_limit" not in parameters:
+        _deflection_limit(road_fmu, road_values, source, parameters, vehicle_values, adjustments)
 
     thesis = thesis_reference(ctx, raw["thesis"], f"{path}.thesis") if "thesis" in raw else None
     spec = SystemSpec(name=name, vehicle=vehicle, vehicle_fmu=vehicle_fmu, road_fmu=road_fmu,
@@ -732,6 +741,26 @@ def _vehicle_speed(ctx, path, parameters, vehicle_values, road_values, adjustmen
     elif abs(parameters["V"] - V) > 1e-9 * V:
         raise ctx.error(f"{path}.parameters.V", parameters["V"], f"must equal the road's V = {V:g} m/s "
                                                                  "(or be left out: it is then set to it)")
+
+
+def _deflection_limit(road_fmu, road_values, source, parameters, vehicle_values, adjustments):
+    """The vehicle's deflection_limit from the road's amplitude, where DEFLECTION_MARGIN times that
+    amplitude exceeds the FMU's default: a step's height, or 4 x the rms height of a generated
+    profile. A measured profile is a real road, on which the default is beyond any car."""
+    if source == "step":
+        amplitude, what = abs(road_values["step_height"]), "the step's height"
+    else:
+        iso_class = enum_name(road_fmu, "iso_class", road_values["iso_class"])
+        psd = road_spectra.from_parameters(source, road_values, iso_class)
+        if psd is None:
+            return
+        amplitude = 4.0 * psd.profile_rms(road_values["length"], road_values["ds"])
+        what = "4 x the profile's rms height"
+    limit = DEFLECTION_MARGIN * amplitude
+    if limit > vehicle_values["deflection_limit"]:
+        parameters["deflection_limit"] = vehicle_values["deflection_limit"] = limit
+        adjustments.append(f"vehicle deflection_limit = {limit:.3g} m, {DEFLECTION_MARGIN:g} x the road's amplitude "
+                           f"({what}, {amplitude:.3g} m): a deflection beyond it stops the run as diverging")
 
 
 def _wheelbase(ctx, raw, path, vehicle_values, road, road_values, adjustments):

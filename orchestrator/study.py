@@ -223,15 +223,8 @@ def _standard_wiring(spec: SystemSpec, wiring: str = "controlled_quarter_car") -
 def road_psd(spec: SystemSpec | SweepSpec):
     """The road_spectra form the Road FMU generates from, or None for a measured profile."""
     r = spec.road_values
-    n_co = r["n_co"] if r["n_co"] > 0 else None  # the FMU's 0 means no cut-off
-    source = enum_name(spec.road_fmu, "source", r["source"])
-    if source == "single_slope":
-        return road_spectra.SingleSlope(G=r["G"], p=r["p"], n_co=n_co)
-    if source == "two_slope":
-        return road_spectra.TwoSlope(G=r["G"], n0=r["n0"], p1=r["p1"], p2=r["p2"], n_co=n_co)
-    if source == "iso8608":
-        return road_spectra.iso8608(enum_name(spec.road_fmu, "iso_class", r["iso_class"]), n_co=n_co)
-    return None
+    return road_spectra.from_parameters(enum_name(spec.road_fmu, "source", r["source"]), r,
+                                        enum_name(spec.road_fmu, "iso_class", r["iso_class"]))
 
 
 # ------------------------------------------------------------------ analysis

@@ -4,7 +4,8 @@ system, the variable and the time, and exit status 1.
 The check lives in the vehicle FMUs (models/runtime, fmu_check_limits): after
 every communication step a deflection beyond the FMU's `deflection_limit`,
 or a non-finite state, fails the step with fmi2Error and a log line, which
-the master turns into SimulationError."""
+the master turns into SimulationError. The scenario loader raises the limit
+where the road's amplitude makes the FMU's 10 m default too tight."""
 
 from __future__ import annotations
 
@@ -192,3 +193,58 @@ def test_a_stable_system_gives_bit_identical_results_with_and_without_the_limits
     kwargs = dict(stop_time=30.0, step=0.002, record=record, record_from=10.0)
     a, b = simulate(with_limits, **kwargs), simulate(without, **kwargs)
     assert len(a) == 10001 and a.equals(b)
+
+
+STEP_ROAD = """
+title = "a passive car over a step"
+[road]
+source = "step"
+step_height = {height}
+step_time = 0.5
+V = 20.0
+[simulation]
+duration = 2.5
+warmup = 0.0
+step = 0.001
+seeds = [1]
+[analysis]
+kind = "response"
+signals = ["car.suspension_deflection"]
+[[systems]]
+name = "passive"
+vehicle = "QuarterCarPassive"
+"""
+
+
+def test_a_road_whose_amplitude_makes_10_m_physical_raises_the_limit(tmp_path):
+    """A 10 m step takes the passive car's deflection to 11.9 m: physical for that road,
+    so the loader sets the limit to 10 x the step; set back to 10 m, the FMU stops it."""
+    path = tmp_path / "step.toml"
+    path.write_text(STEP_ROAD.format(height=10.0))
+    spec = scenario.load(path).systems[0]
+    assert spec.vehicle_parameters["deflection_limit"] == 100.0
+    assert any(a.startswith("vehicle deflection_limit = 100 m, 10 x the road's amplitude (the step's height, 10 m)")
+               for a in spec.adjustments), spec.adjustments
+    frame = simulate(spec.build(1), 2.5, 1e-3, ["car.suspension_deflection"])
+    assert 11.0 < frame["car.suspension_deflection"].abs().max() < 100.0
+    tight = scenario.load(path, ["systems.passive.parameters.deflection_limit=10.0"]).systems[0]
+    assert tight.vehicle_parameters["deflection_limit"] == 10.0
+    assert not any("deflection_limit" in a for a in tight.adjustments)
+    with pytest.raises(SimulationError, match="'suspension_deflection' = -?1[01][.][0-9]+ at t = 0[.]5"):
+        simulate(tight.build(1), 2.5, 1e-3, ["car.suspension_deflection"])
+
+
+def test_an_ordinary_road_keeps_the_fmu_default(tmp_path):
+    """The shipped roads (and a 0.1 m step) are far from 10 m: nothing is set or reported."""
+    path = tmp_path / "step.toml"
+    path.write_text(STEP_ROAD.format(height=0.1))
+    specs = scenario.load(path).systems + scenario.load(ROOT / "scenarios" / "ch7.toml").systems
+    for spec in specs:
+        assert "deflection_limit" in spec.vehicle_values and "deflection_limit" not in spec.vehicle_parameters
+        assert not any("deflection_limit" in a for a in spec.adjustments)
+
+
+def test_a_rough_generated_road_raises_the_limit_by_its_rms_height():
+    """G = 0.05 (10^4 times the chapter-3 road): rms height 100 x 0.152 m = 15.2 m."""
+    spec = scenario.load(ROOT / "scenarios" / "ch3.toml", ["road.G=0.05"]).systems[0]
+    assert spec.vehicle_parameters["deflection_limit"] == pytest.approx(10 * 4 * 15.21, rel=1e-3)
