@@ -164,21 +164,34 @@ def test_an_integrator_step_too_long_is_stopped_as_a_divergence_by_both_engines(
                      messages[0]), messages[0]
 
 
-def build_without_limits(model: str, tmp_path) -> str:
-    """The model's FMU built from its table with the deflection limits taken out:
-    the FMU as it was before they were declared."""
+def build_edited(model: str, tmp_path, edit) -> subprocess.CompletedProcess:
+    """fmu_build.py run on a copy of the model whose variables.toml went through `edit`
+    (the FMU lands in tmp_path / "fmus")."""
     models = tmp_path / "models"
     shutil.copytree(ROOT / "models" / model, models / model)
     shutil.copytree(ROOT / "models" / "common", models / "common")
     table = models / model / "variables.toml"
-    text = table.read_text().replace('limit = "deflection_limit"\n', "")
+    table.write_text(edit(table.read_text()))
+    return subprocess.run([sys.executable, str(ROOT / "models" / "fmu_build.py"), str(models / model),
+                           "--out", str(tmp_path / "fmus"), "--work", str(tmp_path / "build")],
+                          capture_output=True, text=True)
+
+
+def without_limits(text: str) -> str:
+    """The table as it was before the deflection limits were declared."""
+    text = text.replace('limit = "deflection_limit"\n', "")
     text = re.sub(r'\[\[variables\]\]\nname = "deflection_limit"\n.*?\n\n', "", text, flags=re.S)
     assert "deflection_limit" not in text
-    table.write_text(text)
-    subprocess.run([sys.executable, str(ROOT / "models" / "fmu_build.py"), str(models / model),
-                    "--out", str(tmp_path / "fmus"), "--work", str(tmp_path / "build")],
-                   check=True, capture_output=True)
-    return str(tmp_path / "fmus" / f"{model}.fmu")
+    return text
+
+
+def test_a_limit_that_names_no_positive_parameter_is_a_table_mistake(tmp_path):
+    done = build_edited("QuarterCarPassive", tmp_path,
+                        lambda text: text.replace('limit = "deflection_limit"', 'limit = "road_height"'))
+    assert done.returncode == 2 and done.stdout == ""
+    assert done.stderr.splitlines() == [
+        f"error: {tmp_path}/models/QuarterCarPassive/variables.toml: variable 'suspension_deflection': limit names "
+        "'road_height', which is not a Real parameter with min > 0"]
 
 
 def test_a_stable_system_gives_bit_identical_results_with_and_without_the_limits(tmp_path):
@@ -189,7 +202,8 @@ def test_a_stable_system_gives_bit_identical_results_with_and_without_the_limits
     with_limits = spec.build(2)
     without = spec.build(2)
     car = next(c for c in without.components if c.name == "car")
-    car.fmu = build_without_limits("QuarterCarActive", tmp_path)
+    assert build_edited("QuarterCarActive", tmp_path, without_limits).returncode == 0
+    car.fmu = tmp_path / "fmus" / "QuarterCarActive.fmu"
     kwargs = dict(stop_time=30.0, step=0.002, record=record, record_from=10.0)
     a, b = simulate(with_limits, **kwargs), simulate(without, **kwargs)
     assert len(a) == 10001 and a.equals(b)
