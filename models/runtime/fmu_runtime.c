@@ -230,8 +230,10 @@ static void fmu_clear_input_derivatives(FmuInstance *m) {
 }
 
 /* A computed Real (output, local, calculated parameter) that is NaN or
-   infinite is never handed out: the call that computed it fails instead. */
-static const FmuVariable *fmu_nonfinite_result(const FmuInstance *m) {
+   infinite is never handed out: the call that computed it fails instead.
+   Inline: it runs at every output update, and without the hint gcc stops
+   inlining it once the cold path of fmu_nonfinite_states calls it too. */
+static inline const FmuVariable *fmu_nonfinite_result(const FmuInstance *m) {
     const FmuModel *md = m->model;
     for (size_t k = 0; k < md->n_variables; k++) {
         const FmuVariable *v = &md->variables[k];
