@@ -28,11 +28,14 @@ from . import half_car, pade
 from .control import half_car as design
 from .scenario import thesis_tables
 
-__all__ = ["APPROXIMATIONS", "WHEELBASE", "CURVE_LAWS", "parse_approximation", "compare_designs", "gain_columns",
+__all__ = ["APPROXIMATIONS", "NO_OPTIMUM", "WHEELBASE", "CURVE_LAWS", "parse_approximation", "compare_designs", "gain_columns",
            "phase_errors", "plot_phase_errors", "equal_workspace_point"]
 
 #: Table 7.1's wheelbase a + b, m: the design models' (delay (a + b) / V).
 WHEELBASE = design.VEHICLE["a"] + design.VEHICLE["b"]
+
+#: What a table says of a design whose index has no stabilising optimum.
+NO_OPTIMUM = "no stabilising optimum"
 
 #: Pade models a correlated design can be made on: "standard-N" (N = 1..10) or "thesis-4" (eq 7.37).
 APPROXIMATIONS = tuple(f"standard-{n}" for n in range(1, 11)) + ("thesis-4",)
@@ -95,7 +98,10 @@ def compare_designs(road, V, q_uncorrelated=(4700.0, 300.0), q_correlated=(5000.
         model designed on), ``grad_norm``, ``converged``, ``iterations``,
         ``J_exact`` (exact-delay index at q_correlated), ``rear_ACC``,
         ``rear_DTL``, ``rear_SWS``, ``front_*`` (m/s^2, kN, m) and the 12
-        gains (kN/m, kNs/m) under the controller FMU's parameter names.
+        gains (kN/m, kNs/m) under the controller FMU's parameter names;
+        ``verdict`` (``NO_OPTIMUM`` for a design whose index has no stabilising
+        optimum: its figures and gains are then NaN) and ``evidence`` (the
+        search's own account of why).
     """
     tables = thesis_tables()
     common = dict(road=road, V=V, q_correlated=q_correlated, alpha=alpha, band=band, weighting=weighting)
@@ -108,11 +114,17 @@ def compare_designs(road, V, q_uncorrelated=(4700.0, 300.0), q_correlated=(5000.
         K = np.array(tables[key]["K"], dtype=float)
         J, grad = design.performance_index(model, K, **q)
         # the gradient over the gains the thesis's search was free to change
-        own = {"J_model": J, "grad_norm": float(np.linalg.norm(grad[~held])), "converged": None, "iterations": None}
+        own = {"J_model": J, "grad_norm": float(np.linalg.norm(grad[~held])), "converged": None, "iterations": None,
+               "verdict": "", "evidence": ""}
         rows.append(_row(f"{key.split('.')[-1]} (thesis, as printed)", model_name, K, own, **common))
 
     def designed(name, model_name, d):
-        own = {"J_model": d.J, "grad_norm": d.grad_norm, "converged": d.converged, "iterations": d.iterations}
+        if not d.converged:  # no law to evaluate: the best stable point of the search is not an optimum
+            rows.append({"design": name, "designed on": model_name, "converged": False, "iterations": d.iterations,
+                         "verdict": NO_OPTIMUM, "evidence": d.failure})
+            return
+        own = {"J_model": d.J, "grad_norm": d.grad_norm, "converged": d.converged, "iterations": d.iterations,
+               "verdict": "", "evidence": ""}
         rows.append(_row(name, model_name, d.K, own, **common))
 
     printed("eq7.48.K_AU", unc, "uncorrelated roads", q_unc, np.zeros((2, 6), dtype=bool))
@@ -126,7 +138,7 @@ def compare_designs(road, V, q_uncorrelated=(4700.0, 300.0), q_correlated=(5000.
                  design.limited_state(model, held=design.FRONT_ON_REAR, **q_cor))
     designed("exact-delay design", "exact delay (frequency domain)",
              design.exact_delay_design(V=V, alpha=alpha, **q_cor))
-    return pd.DataFrame(rows)
+    return pd.DataFrame(rows).reindex(columns=list(rows[0]))
 
 
 def phase_errors(V, approximations) -> pd.DataFrame:
@@ -149,8 +161,8 @@ def plot_phase_errors(path, V, approximations) -> None:
 #: exact delay (likewise held).
 CURVE_LAWS = ("uncorrelated", "pade-thesis", "exact")
 
-#: q_suspension is searched over 10^0 .. 10^SEARCH_DECADES (thesis units).
-SEARCH_DECADES = 4.5
+#: q_suspension is searched over 10^0 .. 10^SEARCH_DECADES (thesis units), from 10^SEARCH_START.
+SEARCH_DECADES, SEARCH_START = 4.5, 2.5
 
 
 def _curve_law(law: str, q_tyre: float, q_suspension: float, V: float, alpha: float):
@@ -168,33 +180,34 @@ def _curve_law(law: str, q_tyre: float, q_suspension: float, V: float, alpha: fl
 def equal_workspace_point(law: str, q_tyre: float, sws: float, road, V: float, alpha: float = 0.005,
                           band=(0.15, 15.0), weighting="table2.2") -> dict:
     """The law designed at q_tyre with q_suspension solved so that the exact-delay rear SWS is
-    `sws` (Brent on log q_suspension); its rear and front criteria. A point with no root in
-    the search range, or whose design does not converge, says why in ``reason``."""
-    from scipy import optimize
+    `sws`; its rear and front criteria. The search walks from q_suspension = 10^SEARCH_START
+    a decade at a time (SWS falls as the weight rises) until SWS passes the target, then
+    Brent on log q_suspension: from the middle, where the roots lie, because toward either
+    end of the range the limited-state index can lose its stabilising optimum (the gains
+    grow without bound, or J falls toward the edge of the stabilising set). A point with no
+    root in the range, or where the search meets a design with no stabilising optimum, says
+    why in ``reason``."""
+    from .contour import walk_and_solve
 
     def evaluate(log_q):
         d = _curve_law(law, q_tyre, 10.0 ** log_q, V, alpha)
+        if not d.converged:
+            raise ArithmeticError(f"at q_suspension = {10.0 ** log_q:.4g}: {d.failure}")
         return d, design.evaluate(d.K, road, V=V, alpha=alpha, f_band=band, weighting=weighting)
 
     row = {"law": law, "q_tyre": q_tyre, "q_suspension": np.nan, "acc": np.nan, "dtl": np.nan, "sws": np.nan,
            "front_ACC": np.nan, "front_DTL": np.nan, "front_SWS": np.nan, "converged": False, "reason": ""}
-    gap = {}
-
-    def miss(log_q):
-        if log_q not in gap:
-            gap[log_q] = evaluate(log_q)[1].rear.sws - sws
-        return gap[log_q]
-
     try:
-        if miss(0.0) * miss(SEARCH_DECADES) > 0:
+        log_q = walk_and_solve(lambda log_q: evaluate(log_q)[1].rear.sws - sws, SEARCH_START, 0.0,
+                               SEARCH_DECADES, xtol=1e-4)
+        if log_q is None:
             row["reason"] = f"no q_suspension in 1 .. 10^{SEARCH_DECADES:g} gives rear SWS = {sws:g} m"
             return row
-        log_q = optimize.brentq(miss, 0.0, SEARCH_DECADES, xtol=1e-4)
         d, ev = evaluate(log_q)
-    except (ValueError, ArithmeticError) as exc:  # a design with no stabilising start, or a failed search
+    except (ValueError, ArithmeticError) as exc:  # no stabilising start, or no stabilising optimum
         row["reason"] = f"design failed: {exc}"
         return row
     row.update({"q_suspension": 10.0 ** log_q, "acc": ev.rear.acc, "dtl": ev.rear.dtl, "sws": ev.rear.sws,
                 "front_ACC": ev.front.acc, "front_DTL": ev.front.dtl, "front_SWS": ev.front.sws,
-                "converged": bool(d.converged), "reason": "" if d.converged else "design did not converge"})
+                "converged": True})
     return row

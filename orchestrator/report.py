@@ -545,7 +545,8 @@ def _design_markdown(sweep: DesignTable) -> list[str]:
     printed_ac, exact = by["K_AC (thesis, as printed)"], by["exact-delay design"]
     printed_au = by["K_AU (thesis, as printed)"]
     shown = t[["design", "designed on", "J_model", "grad_norm", "J_exact", "rear_ACC", "rear_DTL", "rear_SWS",
-               "front_ACC", "front_DTL", "front_SWS"]]
+               "front_ACC", "front_DTL", "front_SWS", "verdict"]]
+    without = t[t["verdict"] != ""]
     lines = [
         f"## Sweep `{name}`: wheelbase-preview laws evaluated with the exact delay", "",
         f"- Active half car (Table 7.1), limited-state law 7.32-7.33, designed on filtered white noise "
@@ -556,12 +557,15 @@ def _design_markdown(sweep: DesignTable) -> list[str]:
         "model's index at its gains, and the gradient over the gains its search was free to change). J_exact: "
         "the same index with the rear road exactly delayed, at the correlated weights for every row. "
         "Criteria: exact frequency domain, rear road e^(-j w l/V) times the front, on the scenario's road.",
-        f"- The exact-delay design reaches J_exact = {exact.J_exact:.6g} against K_AC's {printed_ac.J_exact:.6g} "
-        f"({_pct(exact.J_exact, printed_ac.J_exact)}): "
-        + ("at or below it." if exact.J_exact <= printed_ac.J_exact else "**above it**."),
+        (f"- The exact-delay design: **{exact.verdict}** at these weights (below the table)." if exact.verdict else
+         f"- The exact-delay design reaches J_exact = {exact.J_exact:.6g} against K_AC's {printed_ac.J_exact:.6g} "
+         f"({_pct(exact.J_exact, printed_ac.J_exact)}): "
+         + ("at or below it." if exact.J_exact <= printed_ac.J_exact else "**above it**.")),
         f"- K_AC against K_AU, rear: ACC {_pct(printed_ac.rear_ACC, printed_au.rear_ACC)}, DTL "
         f"{_pct(printed_ac.rear_DTL, printed_au.rear_DTL)}, SWS {_pct(printed_ac.rear_SWS, printed_au.rear_SWS)}.",
         "", *_table(shown), "",
+        *[f"- {row.design}: {row.evidence}." for row in without.itertuples(index=False)],
+        *([""] if len(without) else []),
         f"Gains (kN/m, kNs/m; `Kf_*` front force, `Kr_*` rear force) in `{name}.csv`.", "",
         "Phase error of each delay approximation against the exact delay (degrees):", "",
         *_table(sweep.phase_errors.drop(columns=["kind", "order"])), "",

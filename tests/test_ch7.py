@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator import half_car, scenario, study
+from orchestrator import half_car, preview, scenario, study
 from orchestrator.control import half_car as design
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -78,7 +78,14 @@ def test_preview_design_table_meets_the_issue():
     assert exact["converged"] and exact["J_exact"] <= printed["J_exact"]
     # every Pade design reported with its exact-delay figures beside it
     assert {f"correlated design, Pade [{n}/{n}]" for n in (2, 4, 6, 8)} <= set(t.index)
-    assert np.all(np.isfinite(t["J_exact"]))
+    # on the [2/2] model the index falls toward the edge of the stabilising set: no design to show
+    two = t.loc["correlated design, Pade [2/2]"]
+    assert two["verdict"] == preview.NO_OPTIMUM and not two["converged"]
+    assert two["evidence"].startswith("no stabilising optimum found in ") and "spectral abscissa" in two["evidence"]
+    assert np.all(np.isnan(two[["J_model", "J_exact", "rear_ACC", "Kr_front_deflection"]].to_numpy(dtype=float)))
+    rest = t.drop(index="correlated design, Pade [2/2]")
+    assert np.all(rest["verdict"] == "") and np.all(np.isfinite(rest["J_exact"]))
+    assert all(rest.loc[[n for n in rest.index if "(thesis, as printed)" not in n], "converged"])
     # a Pade design's own index is no guide: the [4/4] design beats K_AC on its model
     # and is far worse with the exact delay
     assert t.loc["correlated design, Pade [4/4]", "J_model"] < printed["J_model"]
@@ -100,12 +107,20 @@ def test_step_response_shows_the_correlated_law_acting_before_the_rear_wheel_mee
 
 
 def test_equal_workspace_curves_meet_their_target_sws():
-    """Fig 7.2's curve machinery on two cheap points: each point's rear SWS is the target."""
-    loaded = scenario.load(CH7, ["sweeps[0].points=2", "sweeps[0].pade=[\"standard-4\"]"])
+    """Fig 7.2's curve machinery on cheap points: each point's rear SWS is the target; a point
+    whose search meets a design with no stabilising optimum is no point of the curve, and says so."""
+    loaded = scenario.load(CH7, ["sweeps[0].points=3", "sweeps[0].q_tyre=[100.0, 12000.0]",
+                                 "sweeps[0].pade=[\"standard-4\"]"])
     loaded.sweeps[0].curves = ("uncorrelated",)
     sweep = loaded.sweeps[0]
     result = study._preview_designs(sweep, loaded, study._Pool(1, None), None)
     curve = result.usable["uncorrelated"]
-    assert len(curve) == 2 and np.allclose(curve["sws"], sweep.sws, rtol=1e-3)
+    assert list(curve["q_tyre"]) == pytest.approx([100.0, 1095.445])
+    assert np.allclose(curve["sws"], sweep.sws, rtol=1e-3)
     # more weight on the tyre: less tyre load, more body acceleration, at the same working space
     assert curve["dtl"].iloc[1] < curve["dtl"].iloc[0] and curve["acc"].iloc[1] > curve["acc"].iloc[0]
+    # at q_tyre = 12000 the uncorrelated index has no stabilising optimum at q_suspension = 316
+    # (the rear gains grow without bound): no number is made up for it
+    last = result.curves.set_index("q_tyre").loc[12000.0]
+    assert last["reason"].startswith("design failed: at q_suspension = 316.2: no stabilising optimum found in ")
+    assert np.isnan(last["acc"]) and not last["converged"]

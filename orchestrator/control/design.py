@@ -35,7 +35,8 @@ from scipy.linalg import lapack
 from .models import DesignModel, design_coordinates
 from .search import IndexValue, stable_search
 
-__all__ = ["Design", "lqr", "lyap", "quadratic_index", "performance_index", "lqr_full_state", "limited_state"]
+__all__ = ["Design", "lqr", "lyap", "quadratic_index", "performance_index", "lqr_full_state", "riccati_start",
+           "limited_state"]
 
 
 @dataclass(frozen=True)
@@ -251,6 +252,15 @@ def lqr_full_state(model: DesignModel, q1, q2, rho=1.0, intensity=1.0, q3=0.0):
                   iterations=0, converged=True, eigenvalues=eig, q1=q1, q2=q2, rho=rho, P=P, q3=q3)
 
 
+def riccati_start(model: DesignModel, M="limited", q1=750.0, q2=75.0, rho=1.0, q3=0.0):
+    """The default start of ``limited_state``: the full-state Riccati gains fitted to the
+    measurements by least squares (``K_L M ~= K``), shape (nm,)."""
+    dc = design_coordinates(model)
+    Qx, R = _weights(dc, q1, q2, q3, rho)
+    K_full, _, _ = lqr(dc.A, dc.B, Qx, R)
+    return (K_full @ np.linalg.pinv(dc.measurements(M))).ravel()
+
+
 def limited_state(model: DesignModel, M="limited", q1=750.0, q2=75.0, rho=1.0, K0=None, intensity=1.0,
                   xtol=1e-7, max_iter=100, q3=0.0):
     """Limited-state law ``u = -K_L M x_a`` by gradient search (4.27-4.34).
@@ -266,8 +276,8 @@ def limited_state(model: DesignModel, M="limited", q1=750.0, q2=75.0, rho=1.0, K
     q1, q2, rho : float
         Weights of the index (thesis units).
     K0 : array_like (nm,), optional
-        Start.  Default: the full-state Riccati gains fitted to the
-        measurements by least squares (``K_L M ~= K``).
+        Start.  Default: ``riccati_start``, the full-state Riccati gains
+        fitted to the measurements by least squares (``K_L M ~= K``).
     intensity : float
         White-noise intensity, only scales ``J``.
     xtol, max_iter
@@ -289,10 +299,7 @@ def limited_state(model: DesignModel, M="limited", q1=750.0, q2=75.0, rho=1.0, K
     Md = dc.measurements(M)
     Qx, R = _weights(dc, q1, q2, q3, rho)
     V = intensity * dc.Bw @ dc.Bw.T
-    if K0 is None:
-        K_full, _, _ = lqr(dc.A, dc.B, Qx, R)
-        K0 = K_full @ np.linalg.pinv(Md)
-    k0 = np.asarray(K0, dtype=float).ravel()
+    k0 = np.asarray(riccati_start(model, M, q1, q2, rho, q3) if K0 is None else K0, dtype=float).ravel()
     start = _index(dc, Md, Qx, R, V, k0[None, :])
     J0, eig0 = start.J, start.eigenvalues
     if not np.isfinite(J0):

@@ -52,7 +52,7 @@ from .search import IndexValue, stable_search
 __all__ = [
     "VEHICLE", "SYSTEMS", "ROADS", "MEASURED", "FRONT_ON_REAR", "HalfCarModel", "HalfCarDesign", "Evaluation",
     "design_model", "weights", "performance_index", "limited_state", "decoupled_start", "exact_delay_index",
-    "exact_delay_design", "evaluate", "closed_loop_model",
+    "exact_delay_design", "default_starts", "evaluate", "closed_loop_model",
 ]
 
 #: Table 7.1 in thesis units: t, t m^2, kN/m, m (Ksf, Ksr for the semi-active car only).
@@ -533,7 +533,7 @@ def limited_state(model, q_tyre=4700.0, q_suspension=300.0, q_body=0.0, rho=1.0,
         Weight on the force demands.
     K0 : array_like (2, 6), optional
         Start.  Default: ``decoupled_start`` for an uncorrelated road; for a
-        Pade road the better of two starts (``_default_starts``).
+        Pade road the better of two starts (``default_starts``).
     held : array_like of bool (2, 6), optional
         Gains held at zero (e.g. ``FRONT_ON_REAR``, as in 7.49 and 7.51).
     intensity : float
@@ -557,7 +557,7 @@ def _best(index, model, K0, q, rho, held, xtol, max_iter):
     if K0 is not None:
         return _search(index, model, K0, q, rho, held, xtol, max_iter)
     designs = []
-    for start in _default_starts(model, q, rho, held):
+    for start in default_starts(model, q, rho, held):
         try:
             designs.append(_search(index, model, start, q, rho, held, xtol, max_iter))
         except ValueError:      # a Riccati start that does not stabilise the loop with the gains held
@@ -565,7 +565,7 @@ def _best(index, model, K0, q, rho, held, xtol, max_iter):
     return min(designs, key=lambda d: (not d.converged, d.J))
 
 
-def _default_starts(model, q, rho, held):
+def default_starts(model, q, rho, held):
     """Where a design starts when no K0 is given.
 
     Uncorrelated road: the decoupled quarter cars (the thesis's start, section
@@ -606,7 +606,7 @@ def exact_delay_design(model=None, q_tyre=5000.0, q_suspension=400.0, q_body=0.0
     q_tyre, q_suspension, q_body, q, rho
         Weights (default those of K_AC, 7.49).
     K0 : array_like (2, 6), optional
-        Start; default the better of two starts (``_default_starts``): the
+        Start; default the better of two starts (``default_starts``): the
         uncorrelated design at the same weights and the Pade-[10/10] Riccati law.
     held : array_like of bool (2, 6)
         Gains held at zero; default ``FRONT_ON_REAR`` as in 7.49.

@@ -125,7 +125,7 @@ class Search:
         if self.converged:
             return ""
         abscissa = self.spectral_abscissa
-        if abscissa > -1e-6 * np.max(np.abs(self.eigenvalues)):
+        if abscissa > -1e-9 * np.max(np.abs(self.eigenvalues)):
             trend = "J falls toward the edge of the stabilising set (a mode the noise or the index does not see)"
         elif self.growth > 10.0:
             trend = "J falls as the gains grow without bound"
