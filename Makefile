@@ -1,6 +1,8 @@
 # suspension-cosim: build the FMUs, run the tests, run the studies.
 #   make fmus                 build every FMU under models/ into fmus/
-#   make test                 build, then run the whole test suite (what CI runs)
+#   make test                 build, then run the whole test suite, then the design tests under two
+#                             other OpenBLAS kernels (what CI runs)
+#   make test-kernels         only the design tests, under two OpenBLAS kernels this CPU runs
 #   make check-fmus           only the checks on the FMU artefacts
 #   make fuzz                 only the fuzzing (ASan/UBSan) and valgrind checks of the FMUs
 #   make scenario NAME=ch3    run scenarios/ch3.toml into results/ch3/ (JOBS=n: worker processes)
@@ -17,7 +19,7 @@ FMUS := $(patsubst %,fmus/%.fmu,$(MODELS))
 # every model may include the shared headers of models/common
 RUNTIME := $(wildcard models/runtime/*) $(wildcard models/common/*) models/fmu_build.py
 
-.PHONY: all setup fmus test check-fmus fuzz scenario bench clean
+.PHONY: all setup fmus test test-kernels check-fmus fuzz scenario bench clean
 all: fmus
 
 setup: $(STAMP)
@@ -41,6 +43,17 @@ fmus/%.fmu: $$(wildcard models/%/*) $(RUNTIME) $(STAMP)
 
 test: fmus
 	$(PY) -m pytest -q
+	$(MAKE) --no-print-directory test-kernels
+
+# numpy's OpenBLAS picks its kernels by CPU, so a search that converges under one kernel
+# may not under another: the design tests run again under two others, in their own processes.
+DESIGN_TESTS := tests/test_control.py tests/test_control_semi_active.py tests/test_half_car_design.py \
+                tests/test_design_cli.py tests/test_ch7.py
+test-kernels: fmus
+	@kernels="$$($(PY) tests/blas_kernels.py --limit 2)"; \
+	[ -n "$$kernels" ] || { echo "test-kernels: no selectable OpenBLAS kernel on this CPU; skipped"; exit 0; }; \
+	for k in $$kernels; do echo "design tests under OPENBLAS_CORETYPE=$$k"; \
+	  OPENBLAS_CORETYPE=$$k $(PY) -m pytest -q -p no:cacheprovider $(DESIGN_TESTS) || exit 1; done
 
 check-fmus: fmus
 	$(PY) -m pytest -q tests/test_fmu_artefacts.py tests/test_third_party.py
@@ -54,6 +67,7 @@ scenario: fmus
 
 bench: fmus
 	$(PY) tests/benchmarks/bench_design.py
+	$(PY) tests/benchmarks/bench_design_routes.py
 	$(PY) tests/benchmarks/bench_half_car_design.py
 	$(PY) tests/benchmarks/bench_stepping.py
 	$(PY) tests/benchmarks/bench_sweeps.py

@@ -547,11 +547,11 @@ def run_sweep(spec: SweepSpec, status: Callable[[str], None] | None = None) -> S
 
 
 def _unusable(row, controller_fmu) -> str | None:
-    """Why a swept point is no design, or None: its search did not converge, or
-    the StateFeedback FMU would refuse its gains (the limited-state search can
-    run off to very large gains when weighted toward road holding)."""
+    """Why a swept point is no design, or None: its index has no stabilising optimum
+    (weighted toward road holding the limited-state gains can grow without bound), or
+    the StateFeedback FMU would refuse its gains."""
     if not row["converged"]:
-        return "gradient search did not converge"
+        return row["failure"]
     md = model_description(controller_fmu)
     for name in FMU_SIGNALS:
         try:
@@ -830,7 +830,7 @@ def _weight_point(spec: WeightSweepSpec, value: float, scenario: Scenario) -> di
         return {**row, "acc": np.nan, "dtl": np.nan, "sws": np.nan, "reason": str(exc)}
     reason = ""
     if not design.converged:
-        reason = "gradient search did not converge"
+        reason = design.failure
     elif spec.sws is not None and abs(c.sws / spec.sws - 1.0) > _SWS_RTOL:
         reason = f"SWS jumps across the target (SWS = {c.sws:.4g} m at the root)"
     row.update({"q2": weights["q2"], "acc": c.acc, "dtl": c.dtl, "sws": c.sws, "evaluated": how,

@@ -459,7 +459,7 @@ def evaluate_point(spec: DesignSweepSpec, point: dict, scenario) -> dict:
             wspec = _weight_spec(spec, system, weights)
             design, parameters, c, how = study._design_and_evaluate(wspec, weights, scenario)
             extra = {"converged": bool(design.converged), **{f"ctrl.{k}": float(v) for k, v in parameters.items()}}
-            reason = "" if design.converged else "gradient search did not converge"
+            reason = design.failure
         else:
             c, how = study._evaluate(system, scenario)
             extra, reason = {}, ""

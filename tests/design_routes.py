@@ -90,7 +90,7 @@ def outcome(result) -> dict:
     K = getattr(result, "K", None)
     gains = result.gains if isinstance(result, design.Design) else K
     return {"gains": np.asarray(gains, dtype=float).ravel().tolist(), "J": float(result.J),
-            "converged": bool(result.converged), "failure": result.failure}
+            "converged": bool(result.converged), "failure": getattr(result, "failure", "")}
 
 
 def run(names=None, perturbed=0) -> dict:

@@ -98,8 +98,8 @@ def equal_workspace(law, q1_values, sws=0.029, road=FIG43_ROAD, V=20.0, rho=1.0,
     -------
     pandas.DataFrame
         One row per q1 for which the target is reachable: ``q1``, ``q2``,
-        ``acc`` (m/s^2), ``dtl`` (kN), ``sws`` (m), ``converged`` (of the
-        design), the law's gains (thesis units) and the StateFeedback FMU
+        ``acc`` (m/s^2), ``dtl`` (kN), ``sws`` (m), ``converged`` and
+        ``failure`` (of the design: why it has no stabilising optimum), the law's gains (thesis units) and the StateFeedback FMU
         parameters (SI).  A q1 is left out when no q2 reaches the target, or
         when SWS jumps across it (the limited-state optimum can run off to
         very large gains when weighted toward road holding).
@@ -116,7 +116,7 @@ def equal_workspace(law, q1_values, sws=0.029, road=FIG43_ROAD, V=20.0, rho=1.0,
         if abs(c.sws / sws - 1.0) > _SWS_RTOL:
             continue  # SWS jumps across the target (the design changes branch)
         row = {"q1": q1, "q2": 10.0**log_q2, "acc": c.acc, "dtl": c.dtl, "sws": c.sws,
-               "converged": design.converged}
+               "converged": design.converged, "failure": design.failure}
         row.update(zip(LAWS[law], design.gains))
         row.update(to_state_feedback(law, design.gains))
         rows.append(row)

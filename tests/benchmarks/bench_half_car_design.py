@@ -7,10 +7,10 @@ Times, in wall-clock ms over repeated runs (median, min, max; each benchmark's
 first call is timed apart as its warm-up):
 
 - the uncorrelated K_AU design (q = 4700 tyre, 300 suspension, rho = 1, filtered
-  white noise alpha = 0.005, V = 20 m/s; decoupled quarter-car start, BFGS then Newton);
+  white noise alpha = 0.005, V = 20 m/s; decoupled quarter-car start, trust-region Newton);
 - the exact-delay design (q = 5000, 400, front gains on rear measurements held at
-  zero; frequency-domain index with its analytic gradient, started from the
-  uncorrelated design at the same weights);
+  zero; frequency-domain index with its analytic gradient and Hessian, the better
+  of two starts: the uncorrelated design at the same weights, the Pade Riccati law);
 - one exact-delay index evaluation (J and gradient) at K_AC, and the Pade-[4/4]
   model design at K_AC's weights, for scale.
 
