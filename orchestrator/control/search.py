@@ -3,12 +3,12 @@ Newton method that never leaves the set of stabilising gains.
 
 Why this method.  The index of a fixed-structure law ``u = -K M x`` (thesis
 4.30-4.34, or its exact-delay form in the frequency domain) is finite only on
-the set of stabilising gains and grows without bound towards its edge, where an
-excited closed-loop mode becomes marginally stable.  A descent method that
-starts inside, accepts only points that lower J and refuses every unstable trial
-point therefore cannot leave: each sublevel set of J is a compact part of the
-stabilising set (Toivonen and Makila's argument for parametric LQ problems).
-Of the classical solvers for this problem:
+the set of stabilising gains and grows without bound towards its edge, where a
+closed-loop mode that the noise excites and the index sees becomes marginally
+stable.  A descent method that starts inside, accepts only points that lower J
+and refuses every unstable trial point therefore cannot leave: each sublevel set
+of J is a compact part of the stabilising set (Toivonen and Makila's argument
+for parametric LQ problems).  Of the classical solvers for this problem:
 
 - BFGS with a Wolfe line search (what this project used before) treats an
   unstable trial point as a failed line search; where the start is far from the
@@ -41,10 +41,13 @@ lowers the gradient instead.  Deterministic for given inputs up to
 floating-point rounding, and the rounding does not move the end point beyond
 ``xtol``.
 
-Where no stabilising minimum exists (the index keeps falling towards the edge of
-the stabilising set, or towards infinite gains), the search stops after
-``max_iter`` iterations with ``converged = False`` and the best stable point,
-its gradient and its closed-loop spectral abscissa, for the caller to report.
+Where no stabilising minimum exists, the search stops with ``converged = False``
+and the best stable point, its gradient, its closed-loop spectral abscissa and how
+far the gains grew, for the caller to report (``Search.failure``): either the
+index keeps falling as the gains grow without bound (weighted far toward road
+holding), or it falls toward the edge of the stabilising set because the mode
+that reaches the edge is one the noise does not excite (a Pade model's single
+delayed noise), so J stays finite there and every further step is refused.
 """
 
 from __future__ import annotations
