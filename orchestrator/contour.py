@@ -208,12 +208,12 @@ def solve_scalar(evaluate: Callable[[float], float], target: float, low: float, 
 
 
 def walk_and_solve(gap: Callable[[float], float], start: float, lowest: float, highest: float,
-                   xtol: float = 1e-6, rtol: float = 4 * np.finfo(float).eps) -> float | None:
+                   xtol: float = 1e-6, rtol: float = 4 * np.finfo(float).eps, stride: float = 1.0) -> float | None:
     """u in [lowest, highest] with gap(u) = 0 for a gap that falls as u rises (u a log10):
-    walk a unit at a time from start, up while gap > 0 and down while it is not, until gap
+    walk `stride` at a time from start, up while gap > 0 and down while it is not, until gap
     changes sign, then Brent's method; None if the walk reaches an end first."""
     a, g_a = start, gap(start)
-    step = 1.0 if g_a > 0.0 else -1.0
+    step = stride if g_a > 0.0 else -stride
     while True:
         b = min(max(a + step, lowest), highest)
         if b == a:

@@ -181,12 +181,12 @@ def equal_workspace_point(law: str, q_tyre: float, sws: float, road, V: float, a
                           band=(0.15, 15.0), weighting="table2.2") -> dict:
     """The law designed at q_tyre with q_suspension solved so that the exact-delay rear SWS is
     `sws`; its rear and front criteria. The search walks from q_suspension = 10^SEARCH_START
-    a decade at a time (SWS falls as the weight rises) until SWS passes the target, then
-    Brent on log q_suspension: from the middle, where the roots lie, because toward either
-    end of the range the limited-state index can lose its stabilising optimum (the gains
-    grow without bound, or J falls toward the edge of the stabilising set). A point with no
-    root in the range, or where the search meets a design with no stabilising optimum, says
-    why in ``reason``."""
+    a quarter decade at a time (SWS falls as the weight rises) until SWS passes the target,
+    then Brent on log q_suspension: from the middle, where the roots lie, in short strides,
+    because toward either end of the range the limited-state index can lose its stabilising
+    optimum (the gains grow without bound, or J falls toward the edge of the stabilising
+    set). A point with no root in the range, or where the search meets a design with no
+    stabilising optimum, says why in ``reason``."""
     from .contour import walk_and_solve
 
     def evaluate(log_q):
@@ -199,7 +199,7 @@ def equal_workspace_point(law: str, q_tyre: float, sws: float, road, V: float, a
            "front_ACC": np.nan, "front_DTL": np.nan, "front_SWS": np.nan, "converged": False, "reason": ""}
     try:
         log_q = walk_and_solve(lambda log_q: evaluate(log_q)[1].rear.sws - sws, SEARCH_START, 0.0,
-                               SEARCH_DECADES, xtol=1e-4)
+                               SEARCH_DECADES, xtol=1e-4, stride=0.25)
         if log_q is None:
             row["reason"] = f"no q_suspension in 1 .. 10^{SEARCH_DECADES:g} gives rear SWS = {sws:g} m"
             return row

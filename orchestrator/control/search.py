@@ -61,6 +61,8 @@ __all__ = ["IndexValue", "Search", "stable_search"]
 
 #: Predicted decreases below this (relative to J) are within J's rounding.
 _ROUNDING = 1e-12
+#: The largest Newton step (relative to the gains) accepted as a minimum where J's rounding stops the search.
+_FLOOR = 1e-4
 
 
 class IndexValue(NamedTuple):
@@ -95,7 +97,8 @@ class Search:
     iterations : int
         Accepted trust-region steps.
     converged : bool
-        The Hessian is positive definite and the Newton step is below ``xtol``.
+        The Hessian is positive definite and the Newton step is below ``xtol``
+        (or, where J's rounding stops the search, below 1e-4: ``step`` says).
     eigenvalues : ndarray
         Closed-loop eigenvalues from the index function.
     step : float
@@ -105,6 +108,9 @@ class Search:
     growth : float
         ``max|K| / max|K0|``: gains that keep growing point to an infimum at
         infinite gains.
+    edge : bool
+        The search ended refusing an unstable trial point: J falls toward the
+        edge of the stabilising set.
     """
 
     K: np.ndarray
@@ -116,6 +122,7 @@ class Search:
     eigenvalues: np.ndarray
     step: float
     growth: float
+    edge: bool
 
     @property
     def spectral_abscissa(self) -> float:
@@ -128,14 +135,16 @@ class Search:
         if self.converged:
             return ""
         abscissa = self.spectral_abscissa
-        if abscissa > -1e-9 * np.max(np.abs(self.eigenvalues)):
-            trend = "J falls toward the edge of the stabilising set (a mode the noise or the index does not see)"
+        # at the edge: a trial point there was unstable, or a mode is a millionth of the
+        # spectrum's typical size from the imaginary axis
+        if self.edge or abscissa > -1e-6 * np.median(np.abs(self.eigenvalues)):
+            trend = "J falls toward the edge of the stabilising set, where every further step is refused"
         elif self.growth > 10.0:
             trend = "J falls as the gains grow without bound"
         elif not np.isfinite(self.step):
             trend = "the Hessian is not positive definite there"
         else:
-            trend = f"the Newton step is still {self.step:.2g} of the gains"
+            trend = f"J is nearly flat along a direction of the gains (Newton step {self.step:.2g} of them)"
         return (f"no stabilising optimum found in {self.iterations} steps: best stable J = {self.J:.8g}, "
                 f"|dJ/dK| = {self.grad_norm:.3g}, spectral abscissa {abscissa:.4g} 1/s, gains {self.growth:.3g} "
                 f"times the start's; {trend}")
@@ -185,13 +194,14 @@ def stable_search(index, K0, free=None, xtol=1e-7, max_iter=100) -> Search:
         eig = at.eigenvalues
         raise ValueError(f"start gains do not stabilise the closed loop "
                          f"(eigenvalue {eig[np.argmax(eig.real)]:.4g}); give stabilising start gains")
-    radius, iterations, accepted = 1.0, 0, 0
+    radius, iterations, accepted, unstable_trial = 1.0, 0, 0, False
     model = _Quadratic(at, free, k)
     while iterations < max_iter and not model.converged(xtol) and radius > 1e-15:
         iterations += 1
         p, predicted = model.step(radius)
         trial = index(full(k + p * model.scale))
-        if not np.isfinite(trial.J):
+        unstable_trial = not np.isfinite(trial.J)
+        if unstable_trial:
             radius = 0.25 * np.linalg.norm(p)          # an unstable trial point: stay, shrink
             continue
         if predicted <= _ROUNDING * at.J:
@@ -212,9 +222,14 @@ def stable_search(index, K0, free=None, xtol=1e-7, max_iter=100) -> Search:
             accepted += 1
             model = _Quadratic(at, free, k)
     newton = model.newton_length()
+    # Where J is ill-conditioned (a stiff closed loop) its rounding can stop the search
+    # short of xtol at a minimum: every stable step is refused, the Hessian is positive
+    # definite and the Newton step small. That is a minimum, known to `step`.
+    at_floor = radius <= 1e-15 and not unstable_trial and newton <= _FLOOR
     return Search(K=full(k), J=float(at.J), grad=at.grad, grad_norm=float(np.linalg.norm(at.grad[free])),
-                  iterations=accepted, converged=model.converged(xtol), eigenvalues=at.eigenvalues, step=newton,
-                  growth=float(np.max(np.abs(k)) / max(np.max(np.abs(K0[free])), np.finfo(float).tiny)))
+                  iterations=accepted, converged=model.converged(xtol) or at_floor, eigenvalues=at.eigenvalues,
+                  step=newton, growth=float(np.max(np.abs(k)) / max(np.max(np.abs(K0[free])), np.finfo(float).tiny)),
+                  edge=unstable_trial)
 
 
 class _Quadratic:
