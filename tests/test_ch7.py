@@ -111,16 +111,19 @@ def test_equal_workspace_curves_meet_their_target_sws():
     whose search meets a design with no stabilising optimum is no point of the curve, and says so."""
     loaded = scenario.load(CH7, ["sweeps[0].points=3", "sweeps[0].q_tyre=[100.0, 12000.0]",
                                  "sweeps[0].pade=[\"standard-4\"]"])
-    loaded.sweeps[0].curves = ("uncorrelated",)
+    loaded.sweeps[0].curves = ("uncorrelated", "pade-thesis")
     sweep = loaded.sweeps[0]
     result = study._preview_designs(sweep, loaded, study._Pool(1, None), None)
     curve = result.usable["uncorrelated"]
-    assert list(curve["q_tyre"]) == pytest.approx([100.0, 1095.445])
+    assert list(curve["q_tyre"]) == pytest.approx([100.0, 1095.445, 12000.0])
     assert np.allclose(curve["sws"], sweep.sws, rtol=1e-3)
     # more weight on the tyre: less tyre load, more body acceleration, at the same working space
-    assert curve["dtl"].iloc[1] < curve["dtl"].iloc[0] and curve["acc"].iloc[1] > curve["acc"].iloc[0]
-    # at q_tyre = 12000 the uncorrelated index has no stabilising optimum at q_suspension = 316
-    # (the rear gains grow without bound): no number is made up for it
-    last = result.curves.set_index("q_tyre").loc[12000.0]
-    assert last["reason"].startswith("design failed: at q_suspension = 316.2: no stabilising optimum found in ")
+    assert np.all(np.diff(curve["dtl"]) < 0) and np.all(np.diff(curve["acc"]) > 0)
+    # on the thesis's Pade model at q_tyre = 12000 the index has no stabilising optimum on the
+    # way to the root (J falls toward the edge of the stabilising set): no number is made up
+    pade = result.curves[result.curves["law"] == "pade-thesis"].set_index("q_tyre")
+    assert list(result.usable["pade-thesis"]["q_tyre"]) == pytest.approx([100.0, 1095.445])
+    last = pade.loc[12000.0]
+    assert last["reason"].startswith("design failed: at q_suspension = ")
+    assert "no stabilising optimum found in " in last["reason"] and "edge of the stabilising set" in last["reason"]
     assert np.isnan(last["acc"]) and not last["converged"]
