@@ -33,7 +33,7 @@ from scipy import linalg
 from scipy.linalg import lapack
 
 from .models import DesignModel, design_coordinates
-from .search import IndexValue, stable_search
+from .search import IndexValue, refuse_unstable, stable_search
 
 __all__ = ["Design", "lqr", "lyap", "quadratic_index", "performance_index", "lqr_full_state", "riccati_start",
            "limited_state"]
@@ -162,11 +162,9 @@ def quadratic_index(A, B, W, Qx, R, Md, K) -> IndexValue:
         ``J`` is ``inf`` (grad NaN, no curvature) when the closed loop is unstable.
     """
     A_cl = A - B @ K @ Md                            # (4.32)
-    if not np.all(np.isfinite(A_cl)):                # a trial step of a search can overflow
-        return IndexValue(np.inf, np.full(K.shape, np.nan), np.full(A.shape[0], np.nan), None)
-    eig = np.linalg.eigvals(A_cl)
-    if np.max(eig.real) >= 0.0:
-        return IndexValue(np.inf, np.full(K.shape, np.nan), eig, None)
+    eig, refused = refuse_unstable(A_cl, K.shape)
+    if refused is not None:
+        return refused
     Q_cl = Qx + Md.T @ K.T @ R @ K @ Md
     lyapunov = _Lyapunov(A_cl)
     Wc = lyapunov.solve(W)                           # (4.30)
@@ -300,11 +298,6 @@ def limited_state(model: DesignModel, M="limited", q1=750.0, q2=75.0, rho=1.0, K
     Qx, R = _weights(dc, q1, q2, q3, rho)
     V = intensity * dc.Bw @ dc.Bw.T
     k0 = np.asarray(riccati_start(model, M, q1, q2, rho, q3) if K0 is None else K0, dtype=float).ravel()
-    start = _index(dc, Md, Qx, R, V, k0[None, :])
-    J0, eig0 = start.J, start.eigenvalues
-    if not np.isfinite(J0):
-        raise ValueError(f"start gains {k0} do not stabilise the closed loop "
-                         f"(eigenvalue {eig0[np.argmax(eig0.real)]:.4g}); give a stabilising K0")
     res = stable_search(lambda K: _index(dc, Md, Qx, R, V, K), k0[None, :], xtol=xtol, max_iter=max_iter)
     k = res.K.ravel()
     law = M if isinstance(M, str) else "custom"

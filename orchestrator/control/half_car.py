@@ -47,7 +47,7 @@ from .. import pade
 from ..criteria import Criteria
 from . import design as _design
 from . import models as _models
-from .search import IndexValue, stable_search
+from .search import IndexValue, refuse_unstable, stable_search
 
 __all__ = [
     "VEHICLE", "SYSTEMS", "ROADS", "MEASURED", "FRONT_ON_REAR", "HalfCarModel", "HalfCarDesign", "Evaluation",
@@ -439,11 +439,9 @@ def exact_delay_index(model, K, q=None, rho=1.0, intensity=1.0, q_tyre=4700.0, q
     K = np.asarray(K, dtype=float)
     Md, B = model.M, model.B
     A_cl = model.A - B @ K @ Md
-    if not np.all(np.isfinite(A_cl)):                # a trial step of a search can overflow
-        return IndexValue(np.inf, np.full(K.shape, np.nan), np.full(A_cl.shape[0], np.nan), None)
-    eig = np.linalg.eigvals(A_cl)
-    if np.max(eig.real) >= 0.0:
-        return IndexValue(np.inf, np.full(K.shape, np.nan), eig, None)
+    eig, refused = refuse_unstable(A_cl, K.shape)
+    if refused is not None:
+        return refused
     Q_cl = model.D.T @ np.diag(q) @ model.D + rho * Md.T @ K.T @ K @ Md
     w, g = _omega_quadrature(model.tau)
     scale = 2.0 * intensity / np.pi

@@ -57,7 +57,9 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-__all__ = ["IndexValue", "Search", "stable_search"]
+from .. import linear
+
+__all__ = ["IndexValue", "Search", "stable_search", "refuse_unstable"]
 
 #: Predicted decreases below this (relative to J) are within J's rounding.
 _ROUNDING = 1e-12
@@ -78,6 +80,19 @@ class IndexValue(NamedTuple):
     grad: np.ndarray
     eigenvalues: np.ndarray
     curvature: Callable[[np.ndarray], np.ndarray] | None
+
+
+def refuse_unstable(A_cl: np.ndarray, shape: tuple) -> tuple[np.ndarray, IndexValue | None]:
+    """The closed-loop eigenvalues, and the value every index takes where ``u = -K y`` does
+    not stabilise the loop (``linear.unstable``; ``J = inf``, no gradient, no curvature), or
+    None where it does. ``shape`` is K's."""
+    if not np.all(np.isfinite(A_cl)):                # a trial step of a search can overflow
+        eig = np.full(A_cl.shape[0], np.nan)
+    else:
+        eig = np.linalg.eigvals(A_cl)
+        if not linear.unstable(np.max(eig.real)):
+            return eig, None
+    return eig, IndexValue(np.inf, np.full(shape, np.nan), eig, None)
 
 
 @dataclass(frozen=True)
@@ -192,7 +207,7 @@ def stable_search(index, K0, free=None, xtol=1e-7, max_iter=100) -> Search:
     at = index(K0)
     if not np.isfinite(at.J):
         eig = at.eigenvalues
-        raise ValueError(f"start gains do not stabilise the closed loop "
+        raise ValueError(f"start gains {K0.ravel()} do not stabilise the closed loop "
                          f"(eigenvalue {eig[np.argmax(eig.real)]:.4g}); give stabilising start gains")
     radius, iterations, accepted, unstable_trial = 1.0, 0, 0, False
     model = _Quadratic(at, free, k)
