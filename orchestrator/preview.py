@@ -28,8 +28,8 @@ from . import half_car, pade
 from .control import half_car as design
 from .scenario import thesis_tables
 
-__all__ = ["APPROXIMATIONS", "NO_OPTIMUM", "WHEELBASE", "CURVE_LAWS", "parse_approximation", "compare_designs", "gain_columns",
-           "phase_errors", "plot_phase_errors", "equal_workspace_point"]
+__all__ = ["APPROXIMATIONS", "NO_OPTIMUM", "WHEELBASE", "CURVE_LAWS", "parse_approximation", "compare_designs",
+           "gain_columns", "phase_errors", "plot_phase_errors", "equal_workspace_point"]
 
 #: Table 7.1's wheelbase a + b, m: the design models' (delay (a + b) / V).
 WHEELBASE = design.VEHICLE["a"] + design.VEHICLE["b"]
@@ -138,7 +138,7 @@ def compare_designs(road, V, q_uncorrelated=(4700.0, 300.0), q_correlated=(5000.
                  design.limited_state(model, held=design.FRONT_ON_REAR, **q_cor))
     designed("exact-delay design", "exact delay (frequency domain)",
              design.exact_delay_design(V=V, alpha=alpha, **q_cor))
-    return pd.DataFrame(rows).reindex(columns=list(rows[0]))
+    return pd.DataFrame(rows)
 
 
 def phase_errors(V, approximations) -> pd.DataFrame:

@@ -211,7 +211,7 @@ def stable_search(index, K0, free=None, xtol=1e-7, max_iter=100) -> Search:
                          f"(eigenvalue {eig[np.argmax(eig.real)]:.4g}); give stabilising start gains")
     radius, iterations, accepted, unstable_trial = 1.0, 0, 0, False
     model = _Quadratic(at, free, k)
-    while iterations < max_iter and not model.converged(xtol) and radius > 1e-15:
+    while iterations < max_iter and model.newton > xtol and radius > 1e-15:
         iterations += 1
         p, predicted = model.step(radius)
         trial = index(full(k + p * model.scale))
@@ -236,13 +236,13 @@ def stable_search(index, K0, free=None, xtol=1e-7, max_iter=100) -> Search:
             k, at = k + p * model.scale, trial
             accepted += 1
             model = _Quadratic(at, free, k)
-    newton = model.newton_length()
+    newton = model.newton
     # Where J is ill-conditioned (a stiff closed loop) its rounding can stop the search
     # short of xtol at a minimum: every stable step is refused, the Hessian is positive
     # definite and the Newton step small. That is a minimum, known to `step`.
     at_floor = radius <= 1e-15 and not unstable_trial and newton <= _FLOOR
     return Search(K=full(k), J=float(at.J), grad=at.grad, grad_norm=float(np.linalg.norm(at.grad[free])),
-                  iterations=accepted, converged=model.converged(xtol) or at_floor, eigenvalues=at.eigenvalues,
+                  iterations=accepted, converged=newton <= xtol or at_floor, eigenvalues=at.eigenvalues,
                   step=newton, growth=float(np.max(np.abs(k)) / max(np.max(np.abs(K0[free])), np.finfo(float).tiny)),
                   edge=unstable_trial)
 
@@ -261,15 +261,9 @@ class _Quadratic:
         directions[(np.arange(k.size), *np.nonzero(free))] = self.scale    # one free gain each
         H = at.curvature(directions)[:, free] * self.scale                 # row i: H e_i
         self.lam, self.U = np.linalg.eigh((H + H.T) / 2.0)
-
-    def newton_length(self) -> float:
-        """Max-norm of the Newton step ``-H^-1 g`` (inf where H is not positive definite)."""
-        if self.lam.min() <= 0:
-            return float("inf")
-        return float(np.max(np.abs(self.U @ ((self.U.T @ self.g) / self.lam))))
-
-    def converged(self, xtol: float) -> bool:
-        return self.newton_length() <= xtol
+        # max-norm of the Newton step -H^-1 g (inf where H is not positive definite)
+        self.newton = (float(np.max(np.abs(self.U @ ((self.U.T @ self.g) / self.lam)))) if self.lam.min() > 0
+                       else float("inf"))
 
     def step(self, radius: float) -> tuple[np.ndarray, float]:
         """The minimiser of ``g^T p + p^T H p / 2`` over ``|p| <= radius``, and its predicted decrease.
