@@ -80,7 +80,7 @@ def _responses(models: list, f: np.ndarray) -> np.ndarray:
     return out
 
 
-def batch_criteria(models: list, road, V, band=(0.15, 15.0), weighting="table2.2") -> np.ndarray:
+def batch_criteria(models: list, road, V, band=(0.15, 15.0), weighting="table2.2", rightmost=None) -> np.ndarray:
     """Exact ACC (m/s^2), DTL (kN), SWS (m) of many linear models on one road: shape (P, 3).
 
     Parameters
@@ -91,6 +91,8 @@ def batch_criteria(models: list, road, V, band=(0.15, 15.0), weighting="table2.2
     road : road_spectra PSD object
     V : float or array_like (P,)
         Speed of each model, m/s.
+    rightmost : array_like (P,), optional
+        The models' ``rightmost_eigenvalues`` where the caller has them already.
 
     The quadrature is ``linear.band_mean_square``'s, so each row equals
     ``linear.criteria`` of that model to rounding. The row of a model that is not
@@ -103,7 +105,7 @@ def batch_criteria(models: list, road, V, band=(0.15, 15.0), weighting="table2.2
     V = np.broadcast_to(np.asarray(V, dtype=float), (P,))
     f, w = linear._quadrature(band)
     weight = w * psd_weight(f, weighting)
-    bad = linear.unstable(rightmost_eigenvalues(models))
+    bad = linear.unstable(rightmost_eigenvalues(models) if rightmost is None else np.asarray(rightmost))
     out[bad] = np.nan
     groups: dict = {}
     for p in np.flatnonzero(~bad):

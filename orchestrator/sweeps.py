@@ -522,6 +522,7 @@ def _exact_batch(spec: DesignSweepSpec, points: list[dict], scenario) -> tuple[n
     a = scenario.analysis
     systems = [system_at(spec, p, scenario)[0] for p in points]
     models = [study.linear_model(s) for s in systems]
+    rightmost = contour.rightmost_eigenvalues(models)
     out = np.empty((len(points), 3))
     groups: dict = {}
     for i, s in enumerate(systems):
@@ -530,8 +531,8 @@ def _exact_batch(spec: DesignSweepSpec, points: list[dict], scenario) -> tuple[n
     for road, members in groups.values():
         out[members] = contour.batch_criteria([models[i] for i in members], road,
                                               [systems[i].road_values["V"] for i in members],
-                                              band=a.band, weighting=a.weighting)
-    return out, contour.rightmost_eigenvalues(models)
+                                              band=a.band, weighting=a.weighting, rightmost=rightmost[members])
+    return out, rightmost
 
 
 # --------------------------------------------------------------- results
