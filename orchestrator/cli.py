@@ -26,7 +26,7 @@ import os
 import sys
 from pathlib import Path
 
-from .errors import ConfigError, NoSolutionError, SimulationError
+from orchestrator.errors import ConfigError, NoSolutionError, SimulationError
 
 #: The road model each law can be designed on; the first is the default.
 #: Thompson's law (and the sub-optimal one built from its gains) is the Riccati
@@ -206,7 +206,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _identify_road(args) -> None:
-    from . import identify, identify_report, measurements
+    from orchestrator.identify import fit as identify, report as identify_report, measurements
 
     if (args.measurements is None) == (args.rms is None):
         raise ConfigError("identify-road: give either MEASUREMENTS.csv (with --speed) or --rms VALUES.toml")
@@ -265,14 +265,14 @@ def _identify_road(args) -> None:
 
 
 def _export_ssp(args) -> None:
-    from . import ssp
+    from orchestrator.ssp import archive as ssp
     out = ssp.export_command(args.scenario, args.out, system_name=args.system, seed=args.seed,
                              overrides=args.overrides)
     print(f"wrote {out}", file=sys.stderr)
 
 
 def _run_ssp(args) -> None:
-    from . import ssp
+    from orchestrator.ssp import archive as ssp
     out = ssp.run_ssp_command(args.ssp, args.out, stop_time=args.stop_time, step=args.step, mode=args.mode,
                               record=args.record)
     print(f"wrote {out}", file=sys.stderr)
@@ -283,7 +283,8 @@ def _run(args) -> None:
         raise ConfigError(f"--jobs {args.jobs}: a number of worker processes >= 1 is required")
     scheduler = _scheduler(args.scheduler)
     # Imported here so `--help` stays fast and argument errors need no FMU machinery.
-    from . import report, scenario, study, sweeps
+    from orchestrator.report import write as report
+    from orchestrator.study import scenario, run as study, sweeps
 
     out = args.out or Path("results") / args.scenario.stem
     loaded = scenario.load(args.scenario, args.overrides)  # a mistake in it leaves earlier results alone
@@ -311,14 +312,14 @@ def _scheduler(address: str | None) -> str | None:
 
 
 def _fig92(args) -> None:
-    from . import report
+    from orchestrator.report import write as report
 
     print(f"wrote {report.fig92(args.folders, args.out)}", file=sys.stderr)
 
 
 def _design(args) -> None:
-    from .control import models
-    from .control.design import limited_state, lqr_full_state, performance_index
+    from orchestrator.control import models
+    from orchestrator.control.design import limited_state, lqr_full_state, performance_index
 
     _check_design_options(args)
     road = args.road or DESIGN_ROADS[args.law][0]
@@ -359,8 +360,9 @@ def _design(args) -> None:
 
 
 def _design_half_car(args) -> None:
-    from . import half_car, preview
-    from .control import half_car as design
+    from orchestrator.analysis import half_car
+    from orchestrator.study import preview
+    from orchestrator.control import half_car as design
 
     if (args.into is None) != (args.system is None):
         raise ConfigError("--into and --system: give both (the scenario file and the system whose controller "
@@ -455,7 +457,7 @@ def _write_into(args, vehicle: dict, parameters: dict) -> None:
 
 def _controlled_system(args, controller: str):
     """The scenario --into (which must load as it is) and its system --system, whose controller must be `controller`."""
-    from . import scenario
+    from orchestrator.study import scenario
 
     loaded = scenario.load(args.into)
     spec = next((s for s in loaded.systems if s.name == args.system), None)
@@ -471,7 +473,7 @@ def _controlled_system(args, controller: str):
 def _write_controller(args, parameters: dict) -> None:
     """Write the parameters into the system's controller_parameters line and check the
     scenario loads as edited (else undo the edit)."""
-    from . import scenario, scenario_edit
+    from orchestrator.study import scenario, edit as scenario_edit
 
     before = args.into.read_bytes()
     scenario_edit.write_controller_parameters(args.into, args.system, parameters)

@@ -9,7 +9,7 @@ import pytest
 from fmpy import extract, read_model_description
 
 from orchestrator.errors import ConfigError
-from orchestrator.fmu import FmuInstance
+from orchestrator.fmi.instance import FmuInstance
 
 ROOT = Path(__file__).resolve().parent.parent
 FMU_DIR = ROOT / "fmus"
@@ -18,7 +18,7 @@ MODEL_NAMES = sorted(p.parent.name for p in (ROOT / "models").glob("*/variables.
 
 def scenario_error(path, overrides=()) -> str:
     """The one-line ConfigError message loading the scenario (with --set overrides) must give."""
-    from orchestrator import scenario
+    from orchestrator.study import scenario
 
     with pytest.raises(ConfigError) as info:
         scenario.load(path, overrides)

@@ -175,7 +175,8 @@ def test_ssp_mistakes(capsys, tmp_path):
 def test_an_interrupted_run_leaves_no_result_that_looks_complete(tmp_path, monkeypatch):
     """A crash while the report is being written leaves the earlier folder untouched
     and no partial folder behind."""
-    from orchestrator import report, scenario, study
+    from orchestrator.report import write as report
+    from orchestrator.study import scenario, run as study
 
     loaded = scenario.load(STEP)
     loaded.systems = loaded.systems[:1]

@@ -11,7 +11,9 @@ import dataclasses
 import pytest
 
 from conftest import ROOT, fmu_path
-from orchestrator import linear, report, scenario, study
+from orchestrator.analysis import linear
+from orchestrator.report import write as report
+from orchestrator.study import scenario, run as study
 from orchestrator.control import models
 from orchestrator.errors import ConfigError
 

@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator import half_car, preview, scenario, study
+from orchestrator.analysis import half_car
+from orchestrator.study import preview, scenario, run as study
 from orchestrator.control import half_car as design
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -1,4 +1,4 @@
-"""Equal-workspace contours (orchestrator.contour) and the shipped design-study
+"""Equal-workspace contours (orchestrator.analysis.contour) and the shipped design-study
 scenarios: the batched frequency-domain evaluation equals linear.criteria, the
 vectorised root-find meets its target, and ch3-contour reproduces Fig 3.3's
 finding, ch3-adaptive Table 3.3's adaptive columns; ch5-switchable and
@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, fmu_path
-from orchestrator import contour, linear, road_spectra, scenario, study, sweeps
+from orchestrator.analysis import contour, linear, road_spectra
+from orchestrator.study import scenario, run as study, sweeps
 
 ROAD = road_spectra.SingleSlope(G=5e-6, p=2.5, n_co=0.005)
 MB = 317.5

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import interpolate, optimize
 
-from orchestrator import linear
+from orchestrator.analysis import linear
 from orchestrator.control import design, models, sweep
 
 ROAD = sweep.FIG43_ROAD  # G = 5e-6, p = 2.5, n_co = 0.005

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from conftest import fmu_path
-from orchestrator import criteria, linear
-from orchestrator.master import simulate
-from orchestrator.road_spectra import SingleSlope
-from orchestrator.system import Component, Connection, System
+from orchestrator.analysis import criteria, linear
+from orchestrator.fmi.master import simulate
+from orchestrator.analysis.road_spectra import SingleSlope
+from orchestrator.fmi.system import Component, Connection, System
 
 DRAWS = 20
 H = 2e-3

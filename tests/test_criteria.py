@@ -2,10 +2,10 @@ import numpy as np
 import pytest
 from scipy import signal, stats
 
-from orchestrator import criteria as C
-from orchestrator import linear
-from orchestrator.road_spectra import SingleSlope
-from orchestrator.weighting import wk_magnitude
+from orchestrator.analysis import criteria as C
+from orchestrator.analysis import linear
+from orchestrator.analysis.road_spectra import SingleSlope
+from orchestrator.analysis.weighting import wk_magnitude
 
 FS = 200.0
 T = np.arange(int(200 * FS)) / FS
@@ -112,7 +112,7 @@ def test_batch_means_scale_and_weighting():
 
 
 def test_change_interval_of_paired_batches():
-    from orchestrator.criteria import change_interval
+    from orchestrator.analysis.criteria import change_interval
 
     rng = np.random.default_rng(3)
     road = rng.chisquare(8, size=40)                  # batch mean squares of a reference system

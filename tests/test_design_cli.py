@@ -10,7 +10,7 @@ import shutil
 import pytest
 
 from conftest import ROOT, fmu_path
-from orchestrator import scenario
+from orchestrator.study import scenario
 from orchestrator.cli import main
 from orchestrator.control import models
 

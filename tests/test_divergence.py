@@ -20,9 +20,9 @@ import pytest
 from fmpy.fmi1 import FMICallException
 
 from conftest import ROOT, Instance, fmu_path
-from orchestrator import scenario
+from orchestrator.study import scenario
 from orchestrator.errors import SimulationError
-from orchestrator.master import simulate
+from orchestrator.fmi.master import simulate
 
 FLIPPED = """
 title = "Table 9.1's limited-state law with the sign of K_body_velocity flipped: an unstable closed loop"
@@ -149,7 +149,7 @@ def test_the_bound_is_the_parameter(unpack):
 def test_an_integrator_step_too_long_is_stopped_as_a_divergence_by_both_engines():
     """RK4 beyond its stability limit (integrator_step 0.1 s on a 65 rad/s wheel)
     diverges step by step: the bound stops it long before the states overflow."""
-    from orchestrator.system import Component, Connection, System
+    from orchestrator.fmi.system import Component, Connection, System
     system = System([Component("road", fmu_path("Road"), {"V": 20.0}),
                      Component("car", fmu_path("QuarterCarPassive"), {"integrator_step": 0.1})],
                     [Connection("road.front_height", "car.road_height"),

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy import interpolate, linalg
 
-from orchestrator import road_spectra
+from orchestrator.analysis import road_spectra
 from orchestrator.control import design as qdesign
 from orchestrator.control import half_car as ch
 from orchestrator.control.search import stable_search

@@ -29,8 +29,8 @@ from scipy.integrate import solve_ivp
 from scipy.interpolate import pade
 
 from conftest import Instance, fmu_path
-from orchestrator.master import simulate
-from orchestrator.system import Component, Connection, System, model_description
+from orchestrator.fmi.master import simulate
+from orchestrator.fmi.system import Component, Connection, System, model_description
 
 CARS = ("HalfCarPassive", "HalfCarActive", "HalfCarSemiActive")
 REAR_INPUT = {"road": 1, "pade": 2}

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator import half_car as hc
-from orchestrator import linear, road_spectra
+from orchestrator.analysis import half_car as hc
+from orchestrator.analysis import linear, road_spectra
 
 THESIS = tomllib.loads((Path(__file__).resolve().parents[1] / "orchestrator" / "data"
                         / "thesis_tables.toml").read_text())

@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, fmu_path
-from orchestrator import cli, scenario
-from orchestrator.master import simulate
-from orchestrator.system import Component, Connection, System
+from orchestrator import cli
+from orchestrator.study import scenario
+from orchestrator.fmi.master import simulate
+from orchestrator.fmi.system import Component, Connection, System
 
 #: Chapter 8's car: Table 3.1 with a 340 kg body and 0.1 kNs/m tyre damping.
 CAR = {"Mb": 340.0, "Ct": 100.0}
@@ -149,7 +150,7 @@ TABLE_8_1 = {  # road: (soft, normal), each (body acc m/s^2, arm acc m/s^2, disp
 
 
 def test_table_8_1_data_is_the_thesis_table():
-    from orchestrator import identify
+    from orchestrator.identify import fit as identify
 
     data = identify.read_rms(identify.TABLE8_1)
     assert [r.name for r in data.roads] == ["A", "B", "C"]

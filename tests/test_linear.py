@@ -2,9 +2,9 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from orchestrator import linear
-from orchestrator import road_spectra as rs
-from orchestrator.weighting import psd_weight, table22_weight
+from orchestrator.analysis import linear
+from orchestrator.analysis import road_spectra as rs
+from orchestrator.analysis.weighting import psd_weight, table22_weight
 
 ROAD = rs.SingleSlope(G=5e-6, p=2.5, n_co=0.005)
 

@@ -14,8 +14,8 @@ from scipy import signal
 
 from conftest import ROOT, fmu_path
 from orchestrator.errors import ConfigError
-from orchestrator.master import simulate
-from orchestrator.system import Component, Connection, System
+from orchestrator.fmi.master import simulate
+from orchestrator.fmi.system import Component, Connection, System
 
 # Table 9.1's limited-state law (the StateFeedback defaults), SI units.
 K_DEFLECTION, K_WHEEL, K_BODY = -7239.0, -444.0, 2356.0

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 from conftest import fmu_path
-from orchestrator import native
+from orchestrator.fmi import native
 from orchestrator.errors import ConfigError, SimulationError
-from orchestrator.master import simulate
-from orchestrator.scenario import controller_connections
-from orchestrator.system import Component, Connection, System
+from orchestrator.fmi.master import simulate
+from orchestrator.study.scenario import controller_connections
+from orchestrator.fmi.system import Component, Connection, System
 
 ROAD = [Connection("road.front_height", "car.road_height"), Connection("road.front_velocity", "car.road_velocity")]
 

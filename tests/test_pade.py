@@ -7,7 +7,7 @@ from math import factorial
 import numpy as np
 import pytest
 
-from orchestrator import linear, pade
+from orchestrator.analysis import linear, pade
 
 V, WHEELBASE = 20.0, 2.76
 TAU = WHEELBASE / V  # 0.138 s

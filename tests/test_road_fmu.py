@@ -10,8 +10,8 @@ import pytest
 from fmpy.fmi1 import FMICallException
 
 from conftest import Instance
-from orchestrator.road_spectra import SingleSlope, TwoSlope, iso8608
-from orchestrator.spectra import band_mean_square, psd
+from orchestrator.analysis.road_spectra import SingleSlope, TwoSlope, iso8608
+from orchestrator.analysis.spectra import band_mean_square, psd
 
 MODEL = "Road"
 SOURCE = {"single_slope": 1, "two_slope": 2, "iso8608": 3, "file": 4}

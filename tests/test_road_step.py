@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from conftest import Instance, fmu_path
-from orchestrator.master import simulate
-from orchestrator.system import Component, Connection, System, model_description
+from orchestrator.fmi.master import simulate
+from orchestrator.fmi.system import Component, Connection, System, model_description
 
 STEP = 5
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from conftest import ROOT, fmu_path, scenario_error
-from orchestrator import scenario
+from orchestrator.study import scenario
 
 MINIMAL = ROOT / "tests" / "scenarios" / "minimal.toml"
 

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from conftest import Instance, fmu_path
-from orchestrator.master import simulate
-from orchestrator.system import Component, Connection, System
+from orchestrator.fmi.master import simulate
+from orchestrator.fmi.system import Component, Connection, System
 
 H = 1e-3
 

@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 
 from conftest import ROOT, fmu_path, scenario_error
-from orchestrator import scenario, study
+from orchestrator.study import scenario, run as study
 
 SCENARIOS = ROOT / "scenarios"
 #: 2 seeds of 20 s instead of 5 of 100 s: the interval from the seeds, since

@@ -8,7 +8,7 @@ from __future__ import annotations
 import pytest
 
 from conftest import ROOT
-from orchestrator import scenario, study
+from orchestrator.study import scenario, run as study
 
 
 def run(name: str, *overrides: str) -> study.StudyResult:

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from orchestrator import spectra
-from orchestrator.weighting import table22_weight
+from orchestrator.analysis import spectra
+from orchestrator.analysis.weighting import table22_weight
 
 
 @pytest.fixture

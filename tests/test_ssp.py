@@ -1,4 +1,4 @@
-"""SSP 1.0 export and import (orchestrator.ssp): archives valid against the
+"""SSP 1.0 export and import (orchestrator.ssp.archive): archives valid against the
 XSDs fmpy ships, a round trip scenario -> SSP -> orchestrator with identical
 results, and a one-line refusal of every malformed or unsupported SSP."""
 
@@ -13,12 +13,13 @@ import pandas as pd
 import pytest
 from lxml import etree
 
-from orchestrator import scenario, ssp
+from orchestrator.study import scenario
+from orchestrator.ssp import archive as ssp
 from orchestrator.errors import ConfigError
-from orchestrator.master import simulate
-from orchestrator.ssp import (SSD_NAME, Experiment, default_experiment, export_command, export_ssp,
+from orchestrator.fmi.master import simulate
+from orchestrator.ssp.archive import (SSD_NAME, Experiment, default_experiment, export_command, export_ssp,
                               load_ssp, real_outputs, run_ssp_command, validate)
-from orchestrator.system import Connection, System
+from orchestrator.fmi.system import Connection, System
 
 from conftest import ROOT, fmu_path
 

@@ -1,4 +1,4 @@
-"""The sweep engine (orchestrator.sweeps): grid, list and contour sweeps in
+"""The sweep engine (orchestrator.study.sweeps): grid, list and contour sweeps in
 scenarios, their mistakes as one line, the point store (a run resumes from it,
 a killed run loses no point and runs none twice), failed points recorded, and
 the same results on a dask.distributed LocalCluster as on the process pool."""
@@ -18,7 +18,8 @@ import pandas as pd
 import pytest
 
 from conftest import ROOT, fmu_path, scenario_error
-from orchestrator import linear, road_spectra, scenario, study, sweeps
+from orchestrator.analysis import linear, road_spectra
+from orchestrator.study import scenario, run as study, sweeps
 
 HEAD = """
 title = "test sweeps"

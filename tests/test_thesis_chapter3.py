@@ -14,10 +14,10 @@ import tomllib
 import pytest
 
 from conftest import ROOT, fmu_path
-from orchestrator import criteria, linear
-from orchestrator.master import simulate
-from orchestrator.road_spectra import SingleSlope
-from orchestrator.system import Component, Connection, System
+from orchestrator.analysis import criteria, linear
+from orchestrator.fmi.master import simulate
+from orchestrator.analysis.road_spectra import SingleSlope
+from orchestrator.fmi.system import Component, Connection, System
 
 THESIS = tomllib.loads((ROOT / "orchestrator" / "data" / "thesis_tables.toml").read_text())
 H = 2e-3

@@ -28,12 +28,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from orchestrator import ecos, scenario
-from orchestrator.ecos import CSV_RESOLUTION, run_ecos
+from orchestrator.ssp import ecos
+from orchestrator.study import scenario
+from orchestrator.ssp.ecos import CSV_RESOLUTION, run_ecos
 from orchestrator.errors import ConfigError
-from orchestrator.master import simulate
-from orchestrator.ssp import export_ssp, real_outputs
-from orchestrator.system import System, model_description
+from orchestrator.fmi.master import simulate
+from orchestrator.ssp.archive import export_ssp, real_outputs
+from orchestrator.fmi.system import System, model_description
 
 from conftest import MODEL_NAMES, ROOT
 

@@ -14,10 +14,13 @@ import pandas as pd
 import pytest
 
 from conftest import fmu_path
-from orchestrator import contour, half_car, identify, linear, report, road_spectra, scenario, study, sweep_report
-from orchestrator import sweeps
+from orchestrator.analysis import contour, half_car, linear, road_spectra
+from orchestrator.identify import fit as identify
+from orchestrator.report import write as report, sweeps as sweep_report
+from orchestrator.study import scenario, run as study
+from orchestrator.study import sweeps
 from orchestrator.errors import ConfigError
-from orchestrator.scenario import thesis_tables
+from orchestrator.study.scenario import thesis_tables
 
 ROAD = road_spectra.SingleSlope(G=5e-6, p=2.5, n_co=0.005)
 V = 20.0

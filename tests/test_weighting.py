@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from orchestrator import weighting as W
+from orchestrator.analysis import weighting as W
 
 
 # --- Table 2.2 --------------------------------------------------------------

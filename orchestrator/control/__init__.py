@@ -11,10 +11,17 @@
               of the 2x6 limited-state law, and their evaluation with the exact delay
 """
 
-from .design import Design, limited_state, lqr, lqr_full_state, performance_index, quadratic_index
-from .half_car import HalfCarDesign, exact_delay_design
-from .models import active_quarter_car, closed_loop_model, to_state_feedback
-from .search import Search, stable_search
+from orchestrator.control.design import (
+    Design,
+    limited_state,
+    lqr,
+    lqr_full_state,
+    performance_index,
+    quadratic_index,
+)
+from orchestrator.control.half_car import HalfCarDesign, exact_delay_design
+from orchestrator.control.models import active_quarter_car, closed_loop_model, to_state_feedback
+from orchestrator.control.search import Search, stable_search
 
 __all__ = ["Design", "Search", "lqr", "lqr_full_state", "limited_state", "performance_index", "quadratic_index",
            "stable_search", "active_quarter_car", "closed_loop_model", "to_state_feedback", "HalfCarDesign",

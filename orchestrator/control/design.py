@@ -32,8 +32,8 @@ import numpy as np
 from scipy import linalg
 from scipy.linalg import lapack
 
-from .models import DesignModel, design_coordinates
-from .search import IndexValue, refuse_unstable, stable_search
+from orchestrator.control.models import DesignModel, design_coordinates
+from orchestrator.control.search import IndexValue, refuse_unstable, stable_search
 
 __all__ = ["Design", "lqr", "lyap", "quadratic_index", "performance_index", "lqr_full_state", "riccati_start",
            "limited_state"]

@@ -1,7 +1,7 @@
 """Design models and limited-state laws of the half car (thesis chapter 7).
 
 Thesis units throughout (tonne, kN, m, s): gains in kN/m and kNs/m.  The
-equations of motion are those of ``orchestrator.half_car`` (which is
+equations of motion are those of ``orchestrator.analysis.half_car`` (which is
 unit-agnostic), taken here with Table 7.1 in thesis units.
 
 States, in the thesis's order (7.23-7.30, 7.44-7.47):
@@ -19,7 +19,7 @@ Road models:
 ``"uncorrelated"``  independent white noises at the front and the rear (7.26)
 ``"pade"``          one white noise ``v_f``; the rear noise is ``v_f`` through a
                     Pade delay of ``tau = l / V`` (7.34-7.43), standard [N/N]
-                    or the thesis's set of 7.37 (``orchestrator.pade``)
+                    or the thesis's set of 7.37 (``orchestrator.analysis.pade``)
 ``"exact"``         the rear road exactly delayed: no delay states; the index
                     is an integral over frequency (``exact_delay_index``)
 
@@ -42,12 +42,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .. import half_car as hc
-from .. import pade
-from ..criteria import Criteria
-from . import design as _design
-from . import models as _models
-from .search import IndexValue, refuse_unstable, stable_search
+from orchestrator.analysis import half_car as hc
+from orchestrator.analysis import pade
+from orchestrator.analysis.criteria import Criteria
+from orchestrator.control import design as _design
+from orchestrator.control import models as _models
+from orchestrator.control.search import IndexValue, refuse_unstable, stable_search
 
 __all__ = [
     "VEHICLE", "SYSTEMS", "ROADS", "MEASURED", "FRONT_ON_REAR", "HalfCarModel", "HalfCarDesign", "Evaluation",

@@ -2,7 +2,7 @@
 
 Everything here is in the thesis's units: tonne, kN, m, s (so stiffness and
 displacement gains are kN/m, damping and velocity gains kNs/m).  The FMU and
-``orchestrator.linear`` work in SI; ``to_state_feedback`` and
+``orchestrator.analysis.linear`` work in SI; ``to_state_feedback`` and
 ``closed_loop_model`` convert at that boundary.
 
 State order is the thesis's ``x_a = [x0, x1, x2, x3, x4]`` =
@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import linear
+from orchestrator.analysis import linear
 
 __all__ = [
     "MB", "MW", "KT", "STATES", "PERFORMANCE_D", "MEASUREMENTS", "THOMPSON_S", "LAWS",

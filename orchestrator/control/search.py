@@ -57,7 +57,7 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-from .. import linear
+from orchestrator.analysis import linear
 
 __all__ = ["IndexValue", "Search", "stable_search", "refuse_unstable"]
 

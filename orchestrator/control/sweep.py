@@ -3,7 +3,7 @@
 With rho = 1 (only the ratios of the weights matter), each point of a curve
 fixes q1 and solves for the q2 that gives the design's own frequency-domain
 SWS the target value (0.029 m in Fig 4.3); its ACC and DTL are then exact
-frequency-domain values (``orchestrator.linear.criteria``) on the evaluation
+frequency-domain values (``orchestrator.analysis.linear.criteria``) on the evaluation
 road.  Sweeping q1 traces ACC against DTL.
 
 Laws and the road model each is designed for:
@@ -24,10 +24,10 @@ import numpy as np
 import pandas as pd
 from scipy import optimize
 
-from .. import linear
-from ..road_spectra import SingleSlope
-from .design import limited_state, lqr_full_state
-from .models import LAWS, active_quarter_car, closed_loop_model, to_state_feedback
+from orchestrator.analysis import linear
+from orchestrator.analysis.road_spectra import SingleSlope
+from orchestrator.control.design import limited_state, lqr_full_state
+from orchestrator.control.models import LAWS, active_quarter_car, closed_loop_model, to_state_feedback
 
 __all__ = ["FIG43_ROAD", "FIG43_LAWS", "design_law", "equal_workspace", "fig43", "plot_fig43"]
 

@@ -7,9 +7,9 @@ script; pytest does not collect it):
 (a) monolithic: the three models' own sources and the runtime's integrator in
     one C loop, signals passed as doubles, no FMI call (the physical limit of
     this design; tests/benchmarks/monolithic/);
-(b) the native core (orchestrator.native) through the FMI API;
+(b) the native core (orchestrator.fmi.native) through the FMI API;
 (c) the Python master;
-(d) ecos on the exported SSP, where orchestrator.ecos is available.
+(d) ecos on the exported SSP, where orchestrator.ssp.ecos is available.
 
 Wall time per macro step is the marginal cost: the difference between a long
 and a short run divided by the extra steps, so set-up (unzipping,
@@ -33,9 +33,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))  # run from anywhere without installing
 
-from orchestrator.master import simulate  # noqa: E402
-from orchestrator.scenario import controller_connections  # noqa: E402
-from orchestrator.system import Component, Connection, System  # noqa: E402
+from orchestrator.fmi.master import simulate  # noqa: E402
+from orchestrator.study.scenario import controller_connections  # noqa: E402
+from orchestrator.fmi.system import Component, Connection, System  # noqa: E402
 
 STEP = 1e-3
 FMUS = ROOT / "fmus"
@@ -87,7 +87,7 @@ def run_master(engine: str, duration: float) -> tuple[float, np.ndarray]:
 def run_ecos(duration: float):
     """Wall seconds of ecos on the exported SSP (its CSV written and read back, as a user would)."""
     import tempfile
-    from orchestrator import ecos, ssp
+    from orchestrator.ssp import ecos, archive as ssp
     try:
         ecos.ecos_executable()
     except ecos.EcosUnavailable as exc:

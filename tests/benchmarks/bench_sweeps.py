@@ -1,4 +1,4 @@
-"""Benchmarks of the sweep engine (orchestrator.sweeps), run as a script by
+"""Benchmarks of the sweep engine (orchestrator.study.sweeps), run as a script by
 `make bench` (timings are measured here, never asserted in tests):
 
     .venv/bin/python tests/benchmarks/bench_sweeps.py [--runs 5] [--cosim-runs 3] [--points 16]
@@ -27,7 +27,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))  # run from anywhere without installing
 
-from orchestrator import scenario, sweeps  # noqa: E402
+from orchestrator.study import scenario, sweeps# noqa: E402
 
 EXACT_BUDGET_S = 5.0
 SPEEDUP_TARGET = 1.8

@@ -1,0 +1,77 @@
+"""One live FMI 2.0 Co-Simulation instance, loaded with fmpy's low-level API,
+whose log is kept so that a failing call can say why.
+
+Each instance has its own logger callback. (fmpy's logger proxy keeps one
+Python logger for the whole process, so with several instances the messages
+of one would land in another's log.) Our FMUs pass finished strings with
+'%' doubled; the logger undoes that.
+"""
+
+from __future__ import annotations
+
+from fmpy import calloc, free
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+from orchestrator.errors import SimulationError
+
+STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
+
+
+class FmuInstance:
+    """Instantiate `md` (an fmpy ModelDescription) from its unzipped folder."""
+
+    def __init__(self, name: str, md, unzipdir: str, logging_on: bool = False, guid: str | None = None):
+        self.name = name
+        self.md = md
+        self.variables = {v.name: v for v in md.modelVariables}
+        self.log: list[tuple[int, str]] = []
+        self.time = None  # the simulation time of the calls being made, for error messages
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._on_log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self.slave = FMU2Slave(guid=guid or md.guid, unzipDirectory=unzipdir,
+                               modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        self.call("fmi2Instantiate", self.slave.instantiate, callbacks=self._callbacks, loggingOn=logging_on)
+        self.c = self.slave.component
+        self.can_interpolate = bool(md.coSimulation.canInterpolateInputs)
+        self.output_derivative_order = int(md.coSimulation.maxOutputDerivativeOrder or 0)
+
+    def _on_log(self, env, instance_name, status, category, message):
+        self.log.append((status, message.decode(errors="replace").replace("%%", "%")))
+
+    def error_lines(self) -> list[str]:
+        """Messages logged with status Discard or worse."""
+        return [text for status, text in self.log if status >= 2]
+
+    def call(self, what: str, fn, *args, **kwargs):
+        """Call fn; on failure raise SimulationError naming the call, the simulation time
+        (``self.time``, set by the master) and the FMU's last error lines."""
+        try:
+            return fn(*args, **kwargs)
+        except Exception as exc:
+            detail = "; ".join(self.error_lines()[-3:]) or str(exc)
+            at = "" if self.time is None else f" at t = {self.time:.9g} s"
+            raise SimulationError(f"component '{self.name}' ({self.md.modelName}): {what}{at} failed: {detail}") from None
+
+    def set_values(self, values: dict) -> None:
+        """Set variables by name, each with the fmi2Set function of its type."""
+        for name, value in values.items():
+            var = self.variables[name]
+            vr = [var.valueReference]
+            if var.type == "Real":
+                self.call(f"setting {name}", self.slave.setReal, vr, [float(value)])
+            elif var.type in ("Integer", "Enumeration"):
+                self.call(f"setting {name}", self.slave.setInteger, vr, [int(value)])
+            elif var.type == "Boolean":
+                self.call(f"setting {name}", self.slave.setBoolean, vr, [bool(value)])
+            else:
+                self.call(f"setting {name}", self.slave.setString, vr, [str(value)])
+
+    def free(self) -> None:
+        try:
+            self.slave.terminate()
+        except Exception:
+            pass  # an instance in the Error state cannot terminate; it is freed all the same
+        self.slave.freeInstance()

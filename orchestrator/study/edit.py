@@ -1,0 +1,107 @@
+"""Edit a scenario file in place: one system's controller_parameters line, with every
+other line and comment kept (``python -m orchestrator design --into``)."""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+import re
+import tempfile
+import tomllib
+from pathlib import Path
+
+from orchestrator.errors import ConfigError
+from orchestrator.fmi.system import did_you_mean
+
+__all__ = ["write_controller_parameters"]
+
+#: A table header line, [name] or [[name]], with an optional comment.
+_HEADER = re.compile(r'\s*\[\[?\s*[A-Za-z0-9_."-]+(\s*\.\s*[A-Za-z0-9_."-]+)*\s*\]\]?\s*(#.*)?$')
+_SYSTEMS_HEADER = re.compile(r"\s*\[\[\s*systems\s*\]\]\s*(#.*)?$")
+_CONTROLLER_PARAMETERS = re.compile(r"(\s*)controller_parameters\s*=")
+_CONTROLLER = re.compile(r"(\s*)controller\s*=")
+
+
+def write_controller_parameters(path, system: str, values: dict) -> None:
+    """Set one system's ``controller_parameters`` table in a scenario file by
+    editing that one line of the file (or adding it after ``controller = ...``),
+    so every other line and comment stays as it is.
+
+    The edited text is parsed back and must differ from the original in that
+    table only; if the file's layout does not allow such an edit (the system not
+    written as a ``[[systems]]`` block, its parameters as a sub-table, ...),
+    ConfigError says so and the file is left untouched. The file is replaced
+    atomically. Values are written in full precision (they read back equal).
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+        raw = tomllib.loads(text)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such scenario file") from None
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise ConfigError(f"{path}: cannot be read as TOML ({exc})") from None
+    systems = raw.get("systems", [])
+    names = [s.get("name") for s in systems if isinstance(s, dict)]
+    if system not in names:
+        raise ConfigError(f"{path}: no system named {json.dumps(system)}{did_you_mean(system, map(str, names))}; "
+                          f"systems: {', '.join(map(str, names))}")
+    k = names.index(system)
+
+    def refuse(why):
+        return ConfigError(f"{path}: systems[{k}] ({system}): cannot set controller_parameters safely: {why}; "
+                           f"write it as one line `controller_parameters = {{ ... }}` in its [[systems]] block")
+
+    lines = text.splitlines(keepends=True)
+    headers = [i for i, line in enumerate(lines) if _HEADER.match(line)]
+    starts = [i for i in headers if _SYSTEMS_HEADER.match(lines[i])]
+    if len(starts) != len(systems):
+        raise refuse("the systems are not all written as [[systems]] blocks")
+    start = starts[k]
+    end = next((i for i in headers if i > start), len(lines))
+    table = "{ " + ", ".join(f"{name} = {float(v)!r}" for name, v in values.items()) + " }"
+    found = [i for i in range(start + 1, end) if _CONTROLLER_PARAMETERS.match(lines[i])]
+    if found:
+        i = found[0]
+        indent, comment = _CONTROLLER_PARAMETERS.match(lines[i]).group(1), _trailing_comment(lines[i])
+        newline = lines[i][len(lines[i].rstrip("\r\n")):]
+        lines[i] = f"{indent}controller_parameters = {table}{'  ' + comment if comment else ''}{newline}"
+    else:
+        after = [i for i in range(start + 1, end) if _CONTROLLER.match(lines[i])]
+        if not after:
+            raise refuse("its block has no `controller = ...` line")
+        i = after[0]
+        newline = lines[i][len(lines[i].rstrip("\r\n")):] or "\n"
+        lines[i] = lines[i].rstrip("\r\n") + newline
+        lines.insert(i + 1, f"{_CONTROLLER.match(lines[i]).group(1)}controller_parameters = {table}{newline}")
+    edited = "".join(lines)
+
+    expected = copy.deepcopy(raw)
+    expected["systems"][k]["controller_parameters"] = {name: float(v) for name, v in values.items()}
+    try:
+        same = tomllib.loads(edited) == expected
+    except tomllib.TOMLDecodeError:
+        same = False
+    if not same:
+        raise refuse("the edited file would not read back with only that table changed")
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(handle, "w", encoding="utf-8", newline="") as out:
+            out.write(edited)
+        os.chmod(temporary, path.stat().st_mode)  # mkstemp's file is private; keep the scenario's mode
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+def _trailing_comment(line: str) -> str:
+    """The comment after a `key = value` line's value, '' if none (found by parsing, not by guessing quotes)."""
+    for match in re.finditer("#", line):
+        try:
+            tomllib.loads(line[:match.start()])
+        except tomllib.TOMLDecodeError:
+            continue
+        return line[match.start():].rstrip("\r\n")
+    return ""

@@ -1,0 +1,1006 @@
+"""Scenario files: read a TOML scenario, apply `--set` overrides, check every
+key against the schema and the FMUs, and return plain dataclasses.
+
+Every mistake is one ConfigError line, ``WHERE: key.path = value: what is
+allowed``, where WHERE is the scenario file or ``--set`` when the value came
+from an override. Key paths are written as in the file, with systems by
+index: ``systems[1].parameters.Cs_rebound``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+from orchestrator.errors import ConfigError
+from orchestrator.fmi.master import MODES
+from orchestrator.analysis.spectra import DEFAULT_BAND
+from orchestrator.fmi.system import (
+    Component,
+    Connection,
+    System,
+    did_you_mean,
+    check_parameter,
+    model_description,
+)
+from orchestrator.analysis.weighting import WEIGHTINGS
+from orchestrator.analysis import road_spectra
+from orchestrator.study import values as read
+from orchestrator.study.sweeps import DesignSweepSpec
+
+__all__ = [
+    "Scenario", "SystemSpec", "Simulation", "Analysis", "Thesis", "SweepSpec", "PassiveSweepSpec", "WeightSweepSpec",
+    "Claim", "SWEEP_CLAIMS", "Comparison", "Target", "DESIGNS", "WEIGHTS",
+    "load", "parse_override", "one_period", "thesis_tables", "enum_value", "enum_name", "parameter_defaults", "FMU_DIR", "CRITERIA_OUTPUTS", "CRITERIA",
+    "HALF_CAR_ENDS", "criteria_outputs", "vehicle_ends", "ANALYSIS_KINDS", "ResponseClaim", "PreviewDesignSpec",
+]
+
+#: Where `make fmus` puts the FMUs.
+FMU_DIR = Path(__file__).resolve().parents[2] / "fmus"
+ROAD_FMU = "Road"
+
+#: A vehicle FMU stops the run when a deflection passes its deflection_limit (a diverging response);
+#: where the road makes its 10 m default too tight, the loader sets it to this many times the road's
+#: amplitude: a stable car's deflection stays within a few amplitudes, and a diverging one passes any
+#: bound within a few e-folding times.
+DEFLECTION_MARGIN = 10.0
+
+#: The criteria (units: ACC m/s^2, DTL kN, SWS m).
+CRITERIA = ("ACC", "DTL", "SWS")
+#: The ends of a half car; a quarter car has one end, "".
+HALF_CAR_ENDS = ("front", "rear")
+
+
+def criteria_outputs(end: str = "") -> dict[str, str]:
+    """The vehicle output each criterion is computed from, at one end of a half car
+    ("front", "rear") or of a quarter car ("")."""
+    prefix = f"car.{end}_" if end else "car."
+    return {"ACC": f"{prefix}body_acceleration", "DTL": f"{prefix}tyre_load", "SWS": f"{prefix}suspension_deflection"}
+
+
+CRITERIA_OUTPUTS = criteria_outputs()
+
+#: Named standard wirings. quarter_car: the road under a single (front) wheel.
+#: half_car: the road's front and rear tracks under the two wheels (the rear
+#: exactly delayed by wheelbase / V; the loader sets the road's wheelbase to
+#: the car's a + b). controlled_*: that, and a controller `ctrl` whose inputs
+#: are fed by the car's outputs of the same names (its road_height by the
+#: road) and whose outputs feed the car's inputs of the same names
+#: (force_demand, damping_demand, ...): see `controller_connections`.
+_QUARTER_CAR_ROAD = [("road.front_height", "car.road_height"), ("road.front_velocity", "car.road_velocity")]
+_HALF_CAR_ROAD = [("road.front_height", "car.front_road_height"), ("road.front_velocity", "car.front_road_velocity"),
+                  ("road.rear_height", "car.rear_road_height"), ("road.rear_velocity", "car.rear_road_velocity")]
+WIRINGS = {
+    "quarter_car": _QUARTER_CAR_ROAD,
+    "controlled_quarter_car": _QUARTER_CAR_ROAD,
+    "half_car": _HALF_CAR_ROAD,
+    "controlled_half_car": _HALF_CAR_ROAD,
+}
+
+
+def vehicle_ends(vehicle_fmu: Path) -> tuple[str, ...]:
+    """("front", "rear") for a half car (it has both ends' criteria outputs), else ("",)."""
+    outputs = {v.name for v in model_description(vehicle_fmu).modelVariables if v.causality == "output"}
+    half = all(out.removeprefix("car.") in outputs for end in HALF_CAR_ENDS for out in criteria_outputs(end).values())
+    return HALF_CAR_ENDS if half else ("",)
+
+
+def controller_connections(vehicle_fmu: Path, controller_fmu: Path) -> list[tuple[str, str]]:
+    """Connect a controller to a car by variable names: car outputs to the controller's
+    inputs of the same name, the controller's outputs to the car's inputs of the same name."""
+    car = {v.name: v.causality for v in model_description(vehicle_fmu).modelVariables}
+    pairs = []
+    for v in model_description(controller_fmu).modelVariables:
+        if v.causality == "input":
+            source = "road.front_height" if v.name == "road_height" else f"car.{v.name}"
+            pairs.append((source, f"ctrl.{v.name}"))
+        elif v.causality == "output" and car.get(v.name) == "input":
+            pairs.append((f"ctrl.{v.name}", f"car.{v.name}"))
+    return pairs
+
+
+CI_METHODS = ("batch_means", "seeds")
+
+#: Sweeps a scenario can run, each with the keys it takes. equal_workspace:
+#: Fig 4.3's comparison of the chapter-4 laws at equal SWS
+#: (orchestrator.control.sweep); passive_workspace: a passive car with its
+#: spring swept and its damper solved for equal SWS (Fig 5.5's passive curve);
+#: weights: a system's controller redesigned for each value of one design
+#: weight (Figs 5.5 and 9.2), evaluated exactly where the loop is linear and
+#: co-simulated otherwise, optionally with q2 solved for equal SWS.
+SWEEP_KEYS = {
+    "equal_workspace": ("name", "kind", "laws", "sws", "q1", "points", "alpha", "claims"),
+    "passive_workspace": ("name", "kind", "system", "ks", "points", "sws"),
+    "weights": ("name", "kind", "system", "design", "q1", "q2", "q3", "rho", "points", "sws", "alpha"),
+    "preview_designs": ("name", "kind", "uncorrelated", "correlated", "pade", "alpha", "sws", "q_tyre", "points",
+                        "curves"),
+    # design studies at scale (orchestrator.study.sweeps): any parameter of a system, on a pool or Dask, stored point by point
+    "grid": ("name", "kind", "system", "axes", "curve", "design", "weights", "alpha", "sws_limit", "claims"),
+    "list": ("name", "kind", "system", "cases", "design", "weights", "alpha", "claims"),
+    "contour": ("name", "kind", "system", "axes", "curve", "solve", "range", "sws", "lines", "design", "weights",
+                "alpha", "claims"),
+}
+SWEEP_KINDS = tuple(SWEEP_KEYS)
+#: Designs of a weights sweep and the controller each gives gains to:
+#: "active" the limited-state law of the chapter-4 active car (eq 4.29),
+#: "spring" the continuously variable damper's law designed with its spring
+#: (eqs 5.4-5.10), "active_minus_spring" the active law less the spring (eq 5.11).
+DESIGNS = {"active": "StateFeedback", "spring": "ClippedOptimal", "active_minus_spring": "ClippedOptimal"}
+#: Weights of the designs' index (thesis units, eqs 4.11 and 5.8) and their defaults.
+WEIGHTS = {"q1": 0.0, "q2": 0.0, "q3": 0.0, "rho": 1.0}
+#: Thesis claims about an equal-workspace sweep that study.py can check, and
+#: the laws each check compares (they must be among the sweep's laws).
+SWEEP_CLAIMS = {
+    "five_gain_lowest": ("full", "thompson"),
+    "suboptimal_meets_full_state": ("suboptimal", "thompson"),
+    "limited_loses_less_than_suboptimal": ("limited", "suboptimal", "thompson"),
+}
+#: The controller whose parameter bounds decide whether a swept design is realisable.
+SWEEP_CONTROLLER_FMU = "StateFeedback"
+#: File names the report writes itself, so a sweep (whose name names its files) must not take them.
+RESERVED_NAMES = ("metrics", "report", "timeseries", "curves", "acc_dtl")
+
+#: Road parameters the study sets itself, so a scenario must not.
+ROAD_SET_BY_STUDY = {
+    "seed": "set from simulation.seeds",
+    "length": "set by the study to V x simulation.duration, so the record is exactly one profile period",
+}
+
+# The schema: a dict is a table with exactly these keys, None a value, PARAMETERS
+# a table of FMU parameters (its keys are checked against the FMU), a one-item
+# list an array of such tables. Both validation and `--set` walk it.
+PARAMETERS = "parameters"
+THESIS_KEYS = ("ACC", "DTL", "SWS", "source", "conditions")
+SCHEMA = {
+    "title": None,
+    "notes": None,
+    "road": PARAMETERS,
+    "simulation": dict.fromkeys(("duration", "warmup", "step", "seeds", "mode")),
+    "analysis": dict.fromkeys(("kind", "weighting", "band", "ci", "batches", "confidence", "signals")),
+    "report": dict.fromkeys(("timeseries", "reference")),
+    "systems": [{
+        "name": None, "vehicle": None, "controller": None, "wiring": None, "connections": None,
+        "parameters": PARAMETERS, "controller_parameters": PARAMETERS, "road": PARAMETERS,
+        "thesis": dict.fromkeys(THESIS_KEYS),
+    }],
+    "sweeps": [{
+        **dict.fromkeys(key for keys in SWEEP_KEYS.values() for key in keys if key != "claims"),
+        "claims": [dict.fromkeys(("check", "text", "expected_gap"))],
+    }],
+    "claims": [dict.fromkeys(("text", "subject", "reference", "acc", "dtl", "signals", "window", "ratio"))],
+}
+
+
+
+# ----------------------------------------------------------------- dataclasses
+
+@dataclass(frozen=True)
+class Thesis:
+    """Reference values quoted from the thesis: ACC m/s^2, DTL kN, SWS m."""
+
+    source: str
+    values: dict[str, float]
+    conditions: str = ""
+    key: str = ""  # the thesis_tables.toml entry, when referred to by key
+
+
+@dataclass(frozen=True)
+class Simulation:
+    duration: float  # recorded seconds per seed
+    warmup: float    # discarded seconds before the record
+    step: float      # communication step, s
+    seeds: tuple[int, ...]
+    mode: str
+
+    @property
+    def stop_time(self) -> float:
+        return self.warmup + self.duration
+
+    @property
+    def samples(self) -> int:
+        """Samples in one record (the row at the stop time would repeat the first)."""
+        return round(self.duration / self.step)
+
+
+@dataclass(frozen=True)
+class Analysis:
+    weighting: str
+    band: tuple[float, float]
+    ci: str
+    batches: int
+    confidence: float
+    kind: str = "spectra"            # ANALYSIS_KINDS
+    signals: tuple[str, ...] = ()    # response: the recorded time histories, "car.output"
+
+
+#: spectra: criteria with intervals from random-road records; response: the
+#: time histories `signals` after a deterministic event (a step in the road),
+#: plotted with time measured from the front wheel's contact.
+ANALYSIS_KINDS = ("spectra", "response")
+
+
+@dataclass(frozen=True)
+class ResponseClaim:
+    """A thesis claim about a response: over `window` (s after the front wheel meets
+    the step) the subject's largest excursion of each signal is at least `ratio`
+    times the reference's."""
+    text: str
+    subject: str
+    reference: str
+    signals: tuple[str, ...]
+    window: tuple[float, float]
+    ratio: float
+
+
+@dataclass
+class SystemSpec:
+    """One system of a scenario: the road and the vehicle, wired."""
+
+    name: str
+    vehicle: str
+    vehicle_fmu: Path
+    road_fmu: Path
+    vehicle_parameters: dict   # as set on the vehicle FMU (enumeration names resolved)
+    road_parameters: dict      # as set on the Road FMU, without the seed
+    vehicle_values: dict       # every vehicle parameter: FMU defaults updated with the above
+    road_values: dict          # every road parameter, likewise
+    connections: list[Connection]
+    periodic: bool             # the record is exactly one period of a generated road
+    thesis: Thesis | None = None
+    adjustments: list[str] = field(default_factory=list)  # what the loader changed, for the report
+    controller: str | None = None          # the controller FMU's name, instantiated as `ctrl`
+    controller_fmu: Path | None = None
+    controller_parameters: dict = field(default_factory=dict)
+    controller_values: dict = field(default_factory=dict)  # FMU defaults updated with the above
+    ends: tuple[str, ...] = ("",)          # the vehicle's ends whose criteria are reported (HALF_CAR_ENDS or "")
+
+    def at(self, end: str) -> "SystemSpec":
+        """The system as reported at one of its ends: a half car's result at its
+        rear is named `name-rear`; a quarter car's one end "" is the system itself."""
+        return self if end == "" else dataclasses.replace(self, name=f"{self.name}-{end}", ends=(end,))
+
+    @property
+    def result_names(self) -> list[str]:
+        """The names its results go by in reports and claims."""
+        return [self.at(end).name for end in self.ends]
+
+    def build(self, seed: int) -> System:
+        components = [Component("road", self.road_fmu, {**self.road_parameters, "seed": seed}),
+                      Component("car", self.vehicle_fmu, dict(self.vehicle_parameters))]
+        if self.controller_fmu is not None:
+            components.append(Component("ctrl", self.controller_fmu, dict(self.controller_parameters)))
+        return System(components=components, connections=list(self.connections))
+
+
+@dataclass(frozen=True)
+class Claim:
+    """A claim of the thesis about a sweep, and the check (SWEEP_CLAIMS) that tests it."""
+
+    check: str
+    text: str
+    expected_gap: tuple[float, float] | None = None  # five_gain_lowest: range of its largest ACC gap, fraction
+
+
+@dataclass
+class SweepSpec:
+    """An equal-workspace comparison of control laws (Fig 4.3), designed and
+    evaluated in the frequency domain on the scenario's road."""
+
+    name: str
+    kind: str
+    laws: tuple[str, ...]
+    sws: float                  # target rms suspension working space, m
+    q1: tuple[float, float]     # range of the tyre-deflection weight (rho = 1), swept log-evenly
+    points: int
+    alpha: float                # filter coefficient of the filtered white-noise design road, cycles/m
+    road_fmu: Path
+    road_values: dict           # every road parameter: the evaluation spectrum and V
+    controller_fmu: Path        # StateFeedback: its bounds tell a realisable design
+    claims: list[Claim]
+
+
+@dataclass
+class PassiveSweepSpec:
+    """A passive car's curve at equal workspace (Fig 5.5): its spring Ks
+    log-spaced over `ks`, its damper Cs solved so that the exact SWS is `sws`
+    (SWS falls as Cs rises); ACC and DTL exact in the frequency domain."""
+
+    name: str
+    kind: str
+    system: SystemSpec          # the linear passive car whose Ks and Cs are changed
+    ks: tuple[float, float]     # N/m
+    points: int
+    sws: float                  # m
+
+
+@dataclass
+class WeightSweepSpec:
+    """A system whose controller is redesigned (DESIGNS) for each of `points`
+    log-spaced values of one weight over `values`, the others fixed; with `sws`,
+    q2 is solved for each point so that the system's SWS is `sws`."""
+
+    name: str
+    kind: str
+    system: SystemSpec          # the base system: its car, valve and road; its controller gets the gains
+    design: str                 # a key of DESIGNS
+    weights: dict[str, float]   # the fixed weights, thesis units (q2 absent when it is solved)
+    vary: str                   # the weight swept
+    values: tuple[float, float]
+    points: int
+    sws: float | None           # m, or None: no SWS target
+    alpha: float                # filter coefficient of the filtered white-noise design road, cycles/m
+
+
+@dataclass
+class PreviewDesignSpec:
+    """Chapter 7's active half-car laws (orchestrator.study.preview): the thesis's K_AU and K_AC,
+    an uncorrelated design, correlated designs on Pade models and the exact-delay design,
+    all evaluated with the exact delay on the scenario's road."""
+    name: str
+    kind: str
+    uncorrelated: tuple[float, float]   # (tyre, suspension) weights, thesis units, rho = 1
+    correlated: tuple[float, float]
+    pade: tuple[str, ...]               # preview.APPROXIMATIONS
+    alpha: float                        # cycles/m, filtered white-noise design road
+    road_fmu: Path
+    road_values: dict
+    sws: float | None = None            # m: Fig 7.2's curves at this rear working space (None: no curves)
+    q_tyre: tuple[float, float] = (1000.0, 20000.0)   # their tyre weights, log-spaced over `points`
+    points: int = 6
+    curves: tuple[str, ...] = ()        # preview.CURVE_LAWS drawn
+
+    @property
+    def laws(self) -> tuple[str, ...]:
+        """The curves a claim can name (sweep.law)."""
+        return self.curves if self.sws is not None else ()
+
+
+@dataclass(frozen=True)
+class Target:
+    """What a comparison refers to: one system (a point), several systems (a
+    curve through their points, in the order given) or one curve of a sweep."""
+
+    label: str                  # as written in the scenario
+    systems: tuple[str, ...] = ()
+    sweep: str | None = None
+    curve: str | None = None    # an equal_workspace sweep's law; None for the one curve of other sweeps
+
+    @property
+    def is_point(self) -> bool:
+        return len(self.systems) == 1
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """A thesis claim comparing a subject with a reference: the expected relative
+    change of ACC (at equal DTL where either is a curve) and of DTL (two systems only),
+    each as a range of fractions."""
+
+    text: str
+    subject: Target
+    reference: Target
+    acc: tuple[float, float] | None
+    dtl: tuple[float, float] | None
+
+
+@dataclass
+class Scenario:
+    path: Path
+    title: str
+    notes: list[str]
+    road: dict                 # the scenario-wide [road] table as given
+    simulation: Simulation
+    analysis: Analysis
+    timeseries: bool
+    systems: list[SystemSpec]
+    overrides: list[str] = field(default_factory=list)  # the --set arguments applied
+    sweeps: list[SweepSpec | PassiveSweepSpec | WeightSweepSpec | PreviewDesignSpec] = field(default_factory=list)
+    reference: str | None = None  # [report] reference: the system every PSD plot is overlaid with
+    claims: list[Comparison] = field(default_factory=list)
+
+
+# ----------------------------------------------------------------- FMU values
+
+def _typed(var, text):
+    if var.type == "Real":
+        return float(text)
+    if var.type in ("Integer", "Enumeration"):
+        return int(text)
+    if var.type == "Boolean":
+        return text in ("true", "1", True)
+    return "" if text is None else str(text)
+
+
+def parameter_defaults(fmu: Path) -> dict:
+    """Every parameter of an FMU with its declared start value."""
+    md = model_description(fmu)
+    return {v.name: _typed(v, v.start) for v in md.modelVariables
+            if v.causality == "parameter" and v.start is not None}
+
+
+def fmu_parameters(ctx, table, fmu, path, reserved=None) -> dict:
+    """Check a table of FMU parameters; enumeration items may be given by name."""
+    if not isinstance(table, dict):
+        raise ctx.error(path, table, f"a table of {fmu.stem} FMU parameters is required")
+    md = model_description(fmu)
+    variables = {v.name: v for v in md.modelVariables}
+    checked = {}
+    for name, value in table.items():
+        key = read.join(path, name)
+        if reserved and name in reserved:
+            raise ctx.error(key, value, f"not allowed here: {reserved[name]}")
+        var = variables.get(name)
+        if var is not None and var.type == "Enumeration" and isinstance(value, str):
+            items = _enum_items(fmu, name)
+            if value not in items:
+                raise ctx.error(key, value, f"allowed: {', '.join(f'{n!r} ({v})' for n, v in items.items())}"
+                                            f"{did_you_mean(value, items)}")
+            value = items[value]
+        try:
+            check_parameter(md, name, value)
+        except ConfigError as exc:
+            raise ctx.error(key, value, str(exc)) from None
+        checked[name] = value
+    return checked
+
+
+def _enum_items(fmu, name) -> dict[str, int]:
+    var = next(v for v in model_description(fmu).modelVariables if v.name == name)
+    return {i.name: int(i.value) for i in var.declaredType.items}
+
+
+def enum_value(fmu, name, item) -> int:
+    """The integer value of enumeration item `item` of parameter `name`."""
+    return _enum_items(fmu, name)[item]
+
+
+def enum_name(fmu, name, value) -> str:
+    """The item name of enumeration parameter `name`'s integer `value`."""
+    return {v: n for n, v in _enum_items(fmu, name).items()}[value]
+
+
+# ------------------------------------------------------------ thesis values
+
+def thesis_tables() -> dict:
+    """The thesis reference values shipped with the package, by key."""
+    text = resources.files("orchestrator").joinpath("data/thesis_tables.toml").read_text(encoding="utf-8")
+    return tomllib.loads(text)
+
+
+def thesis_reference(ctx, value, path) -> Thesis:
+    key = ""
+    if isinstance(value, str):
+        tables = thesis_tables()
+        if value not in tables:
+            raise ctx.error(path, value, f"no such thesis table entry{did_you_mean(value, tables)}; "
+                                         f"entries: {', '.join(tables)}")
+        key, value = value, tables[value]
+        ctx = read.Context("orchestrator/data/thesis_tables.toml")
+        path = json.dumps(key)
+    if not isinstance(value, dict):
+        raise ctx.error(path, value, "a table { ACC, DTL, SWS, source } or the key of a thesis table entry "
+                                     f"({', '.join(thesis_tables())}) is required")
+    read.keys(ctx, value, SCHEMA["systems"][0]["thesis"], path)
+    values = {}
+    for name in CRITERIA:
+        if name in value:
+            values[name] = read.number(ctx, value[name], read.join(path, name), "a number > 0")
+            if values[name] <= 0:
+                raise ctx.error(read.join(path, name), value[name], "a number > 0 is required")
+    if not values:
+        raise ctx.error(path, value, f"give at least one of {', '.join(CRITERIA)} (units m/s^2, kN, m)")
+    source = read.string(ctx, read.get(ctx, value, "source", path, what="the thesis table it comes from"),
+                     read.join(path, "source"))
+    conditions = value.get("conditions", "")
+    if not isinstance(conditions, str):
+        raise ctx.error(read.join(path, "conditions"), conditions, "a string is required")
+    return Thesis(source=source, values=values, conditions=conditions, key=key)
+
+
+# ------------------------------------------------------------------ sections
+
+def _simulation(ctx, raw, road_fmu) -> Simulation:
+    path = "simulation"
+    table = read.get(ctx, raw, path, "", what="a [simulation] table (duration, warmup, step, seeds)")
+    read.keys(ctx, table, SCHEMA[path], path)
+
+    def positive(key, what):
+        value = read.number(ctx, read.get(ctx, table, key, path, what=what), f"{path}.{key}", what)
+        if value <= 0:
+            raise ctx.error(f"{path}.{key}", value, f"{what} is required")
+        return value
+
+    duration = positive("duration", "a duration in seconds > 0")
+    step = positive("step", "a communication step in seconds > 0")
+    warmup = read.number(ctx, read.get(ctx, table, "warmup", path, what="seconds discarded before the record, >= 0"),
+                     f"{path}.warmup", "a number of seconds >= 0")
+    if warmup < 0:
+        raise ctx.error(f"{path}.warmup", warmup, "a number of seconds >= 0 is required")
+    read.multiple(ctx, duration, step, f"{path}.duration", "the duration")
+    read.multiple(ctx, warmup, step, f"{path}.warmup", "the warm-up")
+
+    seeds = read.get(ctx, table, "seeds", path, what="a non-empty array of integer road seeds")
+    if not isinstance(seeds, list) or not seeds:
+        raise ctx.error(f"{path}.seeds", seeds, "a non-empty array of integers is required")
+    for k, seed in enumerate(seeds):
+        read.integer(ctx, seed, f"{path}.seeds[{k}]")
+        try:
+            check_parameter(model_description(road_fmu), "seed", seed)
+        except ConfigError as exc:
+            raise ctx.error(f"{path}.seeds[{k}]", seed, str(exc)) from None
+    if len(set(seeds)) != len(seeds):
+        raise ctx.error(f"{path}.seeds", seeds, "each seed at most once (a repeated seed is not an independent run)")
+
+    mode = read.choice(ctx, table.get("mode", "ordered"), f"{path}.mode", MODES)
+    return Simulation(duration, warmup, step, tuple(seeds), mode)
+
+
+def _analysis(ctx, raw, sim: Simulation) -> Analysis:
+    path = "analysis"
+    table = raw.get(path, {})
+    read.keys(ctx, table, SCHEMA[path], path)
+    kind = read.choice(ctx, table.get("kind", "spectra"), f"{path}.kind", ANALYSIS_KINDS)
+    if kind == "response":
+        return _response_analysis(ctx, table, path)
+    if "signals" in table:
+        raise ctx.error(f"{path}.signals", table["signals"], 'allowed only with kind = "response"')
+    weighting = read.choice(ctx, table.get("weighting", "table2.2"), f"{path}.weighting", tuple(WEIGHTINGS))
+
+    band = table.get("band", list(DEFAULT_BAND))
+    nyquist = 0.5 / sim.step
+    if (not isinstance(band, list) or len(band) != 2
+            or any(isinstance(b, bool) or not isinstance(b, (int, float)) for b in band)
+            or not 0 < band[0] < band[1]):
+        raise ctx.error(f"{path}.band", band, "[low, high] in Hz with 0 < low < high is required")
+    if band[1] >= nyquist:
+        raise ctx.error(f"{path}.band", band,
+                        f"the upper edge must be below the Nyquist frequency {nyquist:g} Hz of step = {sim.step:g} s")
+
+    ci = read.choice(ctx, table.get("ci", "batch_means"), f"{path}.ci", CI_METHODS)
+    batches = read.integer(ctx, table.get("batches", 8), f"{path}.batches", "an integer >= 2")
+    if batches < 2:
+        raise ctx.error(f"{path}.batches", batches, "an integer >= 2 is required")
+    confidence = read.number(ctx, table.get("confidence", 0.95), f"{path}.confidence", "a number between 0 and 1")
+    if not 0 < confidence < 1:
+        raise ctx.error(f"{path}.confidence", confidence, "a number between 0 and 1 (exclusive) is required")
+
+    if ci == "seeds" and len(sim.seeds) < 2:
+        raise ctx.error(f"{path}.ci", ci, "needs at least two entries in simulation.seeds; "
+                                          "use \"batch_means\" for a single seed")
+    if ci == "batch_means":
+        # A batch much shorter than the slowest band frequency cannot resolve it.
+        batch, needed = sim.duration / batches, 2.0 / band[0]
+        if batch < needed:
+            raise ctx.error(f"{path}.batches", batches,
+                            f"each batch is {batch:g} s (simulation.duration / batches) but must span "
+                            f"two periods of the band's lower edge ({needed:g} s): use fewer batches "
+                            f"or a longer duration")
+    return Analysis(weighting, (float(band[0]), float(band[1])), ci, batches, confidence)
+
+
+def _response_analysis(ctx, table, path) -> Analysis:
+    for key in ("weighting", "band", "ci", "batches", "confidence"):
+        if key in table:
+            raise ctx.error(f"{path}.{key}", table[key], 'not used by kind = "response" (it records time histories)')
+    signals = read.get(ctx, table, "signals", path, what='the time histories to record, e.g. ["car.rear_tyre_load"]')
+    if (not isinstance(signals, list) or not signals or not all(isinstance(v, str) for v in signals)
+            or len(set(signals)) != len(signals)):
+        raise ctx.error(f"{path}.signals", signals, 'a non-empty array of distinct "component.variable" names')
+    return Analysis("table2.2", DEFAULT_BAND, "seeds", 2, 0.95, kind="response", signals=tuple(signals))
+
+
+def _response_claim(ctx, raw, k, systems, analysis) -> ResponseClaim:
+    path = f"claims[{k}]"
+    for key in ("acc", "dtl"):
+        if key in raw:
+            raise ctx.error(f"{path}.{key}", raw[key], 'a response claim compares signals: give signals, window, ratio')
+    text = read.string(ctx, read.get(ctx, raw, "text", path, what="the thesis's claim, as a sentence"), f"{path}.text")
+    names = tuple(s.name for s in systems)
+    subject, reference = (read.choice(ctx, read.get(ctx, raw, key, path, what="a system name"), f"{path}.{key}", names)
+                          for key in ("subject", "reference"))
+    signals = read.get(ctx, raw, "signals", path, what="an array of the analysis's signals")
+    if not isinstance(signals, list) or not signals or not all(v in analysis.signals for v in signals):
+        raise ctx.error(f"{path}.signals", signals, f"an array of analysis.signals ({', '.join(analysis.signals)})")
+    window = read.value_range(ctx, read.get(ctx, raw, "window", path, what="[from, to] in s after the front wheel's contact"),
+                    f"{path}.window", "seconds after the front wheel meets the step", positive=False)
+    ratio = read.positive(ctx, read.get(ctx, raw, "ratio", path, what="the least ratio of the excursions"), f"{path}.ratio",
+                      "a ratio > 0")
+    return ResponseClaim(text, subject, reference, tuple(signals), window, ratio)
+
+
+def _fmu_names(fmu_dir: Path) -> list[str]:
+    return sorted(p.stem for p in fmu_dir.glob("*.fmu"))
+
+
+def _connections(ctx, spec, path):
+    if not isinstance(spec, list) or not all(
+            isinstance(c, list) and len(c) == 2 and all(isinstance(s, str) for s in c) for c in spec):
+        raise ctx.error(path, spec, 'an array of ["component.output", "component.input"] pairs is required '
+                                    "(components: road, car)")
+    return [Connection(src, dst) for src, dst in spec]
+
+
+def one_period(ctx, sim, values, path, adjustments):
+    """Road `ds` and `length` for a record that is exactly one period of the
+    generated profile: its N = length / ds must be a power of two, so ds is
+    lowered (never raised) to the nearest value that makes it so."""
+    distance = values["V"] * sim.duration
+    requested = values["ds"]
+    exponent = max(2, math.ceil(math.log2(distance / requested) - 1e-9))
+    ds = distance / 2 ** exponent
+    if exponent > 26:
+        raise ctx.error(f"{path}.V", values["V"],
+                        f"V x simulation.duration = {distance:g} m needs 2^{exponent} road samples of "
+                        f"{requested:g} m; the Road FMU allows 2^26: shorten the duration or raise road.ds")
+    if abs(ds - requested) > 1e-12 * requested:
+        adjustments.append(f"road ds = {ds:.6g} m (requested {requested:g} m) so that the record, "
+                           f"V x duration = {values['V']:g} m/s x {sim.duration:g} s = {distance:g} m, "
+                           f"is exactly one period of the profile (2^{exponent} samples)")
+    return ds, distance
+
+
+def _system(ctx, raw, k, sim, fmu_dir, names, scenario_road) -> SystemSpec:
+    path = f"systems[{k}]"
+    read.keys(ctx, raw, SCHEMA["systems"][0], path)
+    name = read.file_name(ctx, raw, path, names, "a name for the system")
+
+    vehicle = read.string(ctx, read.get(ctx, raw, "vehicle", path, what="the vehicle FMU's name"), f"{path}.vehicle")
+    available = _fmu_names(fmu_dir)
+    if vehicle not in available or vehicle == ROAD_FMU:
+        listed = ", ".join(n for n in available if n != ROAD_FMU) or "none (run `make fmus`)"
+        raise ctx.error(f"{path}.vehicle", vehicle, f"no such vehicle FMU in {fmu_dir}{did_you_mean(vehicle, available)}; "
+                                                    f"available: {listed}")
+    vehicle_fmu, road_fmu = fmu_dir / f"{vehicle}.fmu", fmu_dir / f"{ROAD_FMU}.fmu"
+
+    parameters = fmu_parameters(ctx, raw.get("parameters", {}), vehicle_fmu, f"{path}.parameters")
+    controller = controller_fmu = None
+    controller_parameters = {}
+    if "controller" in raw:
+        controller = read.string(ctx, raw["controller"], f"{path}.controller")
+        if controller not in available or controller in (ROAD_FMU, vehicle):
+            raise ctx.error(f"{path}.controller", controller,
+                            f"no such controller FMU in {fmu_dir}{did_you_mean(controller, available)}")
+        controller_fmu = fmu_dir / f"{controller}.fmu"
+        controller_parameters = fmu_parameters(ctx, raw.get("controller_parameters", {}), controller_fmu,
+                                                f"{path}.controller_parameters")
+    elif "controller_parameters" in raw:
+        raise ctx.error(f"{path}.controller_parameters", raw["controller_parameters"],
+                        "allowed only with a controller")
+    # Per-system road keys override the scenario's [road] table.
+    road = fmu_parameters(ctx, raw.get("road", {}), road_fmu, f"{path}.road", ROAD_SET_BY_STUDY)
+    road = {**scenario_road, **road}
+    road_values = {**parameter_defaults(road_fmu), **road}
+
+    adjustments = []
+    source = enum_name(road_fmu, "source", road_values["source"])
+    periodic = source not in ("file", "step")
+    if periodic:
+        road_path = f"{path}.road" if "V" in raw.get("road", {}) else "road"
+        road["ds"], road["length"] = one_period(ctx, sim, road_values, road_path, adjustments)
+        road_values.update(road)
+    elif source == "file":
+        adjustments.append("the road is a measured profile (not periodic): the record is Hann-windowed")
+
+    if "wiring" in raw and "connections" in raw:
+        raise ctx.error(f"{path}.connections", raw["connections"], "give either wiring or connections, not both")
+    ends = vehicle_ends(vehicle_fmu)
+    if "connections" in raw:
+        connections = _connections(ctx, raw["connections"], f"{path}.connections")
+        where = f"{path}.connections"
+    else:
+        family = "half_car" if ends == HALF_CAR_ENDS else "quarter_car"
+        default = f"controlled_{family}" if controller_fmu is not None else family
+        wiring = read.choice(ctx, raw.get("wiring", default), f"{path}.wiring", tuple(WIRINGS))
+        if not wiring.endswith(family):
+            raise ctx.error(f"{path}.wiring", wiring, f"{vehicle} is a {family.replace('_', ' ')}: use "
+                                                      f"{json.dumps(family)} or {json.dumps('controlled_' + family)}")
+        pairs = WIRINGS[wiring]
+        if wiring.startswith("controlled_"):
+            if controller_fmu is None:
+                raise ctx.error(f"{path}.wiring", wiring, "needs a controller")
+            pairs = pairs + controller_connections(vehicle_fmu, controller_fmu)
+        connections = [Connection(src, dst) for src, dst in pairs]
+        where = f"{path}.wiring"
+    vehicle_values = {**parameter_defaults(vehicle_fmu), **parameters}
+    if any(c.source.startswith("road.rear_") for c in connections):
+        _wheelbase(ctx, raw, path, vehicle_values, road, road_values, adjustments)
+    if ends == HALF_CAR_ENDS and "V" in vehicle_values:
+        _vehicle_speed(ctx, path, parameters, vehicle_values, road_values, adjustments)
+    if "deflection_limit" in vehicle_values and "deflection_limit" not in parameters:
+        _deflection_limit(road_fmu, road_values, source, parameters, vehicle_values, adjustments)
+
+    thesis = thesis_reference(ctx, raw["thesis"], f"{path}.thesis") if "thesis" in raw else None
+    spec = SystemSpec(name=name, vehicle=vehicle, vehicle_fmu=vehicle_fmu, road_fmu=road_fmu,
+                      vehicle_parameters=parameters, road_parameters=road,
+                      vehicle_values=vehicle_values, road_values=road_values,
+                      connections=connections, periodic=periodic, thesis=thesis, adjustments=adjustments,
+                      controller=controller, controller_fmu=controller_fmu,
+                      controller_parameters=controller_parameters,
+                      controller_values={**parameter_defaults(controller_fmu), **controller_parameters}
+                      if controller_fmu else {}, ends=ends)
+    # Connections and recorded outputs are checked by the master's own rules.
+    system = spec.build(sim.seeds[0])
+    try:
+        system.check()
+    except ConfigError as exc:
+        raise ctx.error(where, raw.get("connections", raw.get("wiring", "quarter_car")), str(exc)) from None
+    for output in CRITERIA_OUTPUTS.values() if ends == ("",) else ():
+        try:
+            system.variable(output)
+        except ConfigError:
+            raise ctx.error(f"{path}.vehicle", vehicle,
+                            f"the criteria need the output {output} and {vehicle} has none") from None
+    return spec
+
+
+def _vehicle_speed(ctx, path, parameters, vehicle_values, road_values, adjustments):
+    """A half car that delays its rear road itself (pade mode) needs the road's speed."""
+    V = road_values["V"]
+    if "V" not in parameters:
+        parameters["V"] = vehicle_values["V"] = V
+        adjustments.append(f"vehicle V = {V:g} m/s, the road's (its Pade delay is wheelbase / V)")
+    elif abs(parameters["V"] - V) > 1e-9 * V:
+        raise ctx.error(f"{path}.parameters.V", parameters["V"], f"must equal the road's V = {V:g} m/s "
+                                                                 "(or be left out: it is then set to it)")
+
+
+def _deflection_limit(road_fmu, road_values, source, parameters, vehicle_values, adjustments):
+    """The vehicle's deflection_limit from the road's amplitude, where DEFLECTION_MARGIN times that
+    amplitude exceeds the FMU's default: a step's height, or 4 x the rms height of a generated
+    profile. A measured profile is a real road, on which the default is beyond any car."""
+    if source == "step":
+        amplitude, what = abs(road_values["step_height"]), "the step's height"
+    else:
+        iso_class = enum_name(road_fmu, "iso_class", road_values["iso_class"])
+        psd = road_spectra.from_parameters(source, road_values, iso_class)
+        if psd is None:
+            return
+        amplitude = 4.0 * psd.profile_rms(road_values["length"], road_values["ds"])
+        what = "4 x the profile's rms height"
+    limit = DEFLECTION_MARGIN * amplitude
+    if limit > vehicle_values["deflection_limit"]:
+        parameters["deflection_limit"] = vehicle_values["deflection_limit"] = limit
+        adjustments.append(f"vehicle deflection_limit = {limit:.3g} m, {DEFLECTION_MARGIN:g} x the road's amplitude "
+                           f"({what}, {amplitude:.3g} m): a deflection beyond it stops the run as diverging")
+
+
+def _wheelbase(ctx, raw, path, vehicle_values, road, road_values, adjustments):
+    """The road's rear track must lag the front by the car's own wheelbase a + b."""
+    if not {"a", "b"} <= set(vehicle_values):
+        return
+    wheelbase = vehicle_values["a"] + vehicle_values["b"]
+    given = raw.get("road", {}).get("wheelbase", road.get("wheelbase"))
+    if given is None:
+        road["wheelbase"] = road_values["wheelbase"] = wheelbase
+        adjustments.append(f"road wheelbase = a + b = {wheelbase:g} m, the car's, so the rear wheel meets "
+                           f"the front wheel's road {wheelbase:g} m / V later")
+    elif abs(given - wheelbase) > 1e-9 * wheelbase:
+        where = f"{path}.road.wheelbase" if "wheelbase" in raw.get("road", {}) else "road.wheelbase"
+        raise ctx.error(where, given, f"must equal the car's a + b = {wheelbase:g} m (or be left out: "
+                                      "it is then set to a + b)")
+
+
+def _comparison(ctx, raw, k, systems, sweeps) -> Comparison:
+    path = f"claims[{k}]"
+    read.keys(ctx, raw, SCHEMA["claims"][0], path)
+    text = read.string(ctx, read.get(ctx, raw, "text", path, what="the thesis's claim, as a sentence"), f"{path}.text")
+    what = "a system, a sweep (sweep.law for one of several laws) or an array of systems"
+    subject = _target(ctx, read.get(ctx, raw, "subject", path, what=what), f"{path}.subject", systems, sweeps)
+    reference = _target(ctx, read.get(ctx, raw, "reference", path, what=what), f"{path}.reference", systems, sweeps)
+    changes = {}
+    for key in ("acc", "dtl"):
+        if key not in raw:
+            continue
+        value = raw[key]
+        if (not isinstance(value, list) or len(value) != 2
+                or any(isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v) for v in value)
+                or not value[0] < value[1]):
+            raise ctx.error(f"{path}.{key}", value, "[low, high] with low < high is required: the expected change "
+                                                    "as fractions, e.g. [-0.20, -0.10] for about 15 % lower "
+                                                    "(inf allowed)")
+        changes[key] = (float(value[0]), float(value[1]))
+    if not changes:
+        raise ctx.error(path, allowed="give acc and/or dtl, the expected change as [low, high] fractions")
+    if "dtl" in changes and not (subject.is_point and reference.is_point):
+        raise ctx.error(f"{path}.dtl", raw["dtl"], "a DTL change compares two systems; a curve is compared at "
+                                                   "equal DTL (give acc only)")
+    return Comparison(text=text, subject=subject, reference=reference, acc=changes.get("acc"),
+                      dtl=changes.get("dtl"))
+
+
+def _target(ctx, value, path, systems, sweeps) -> Target:
+    names = [n for s in systems for n in s.result_names]
+    if isinstance(value, list):
+        if len(value) < 2 or not all(isinstance(v, str) for v in value):
+            raise ctx.error(path, value, "an array of two or more system names (a curve through their points)")
+        for j, item in enumerate(value):
+            if item not in names:
+                raise ctx.error(f"{path}[{j}]", item, f"no such system{did_you_mean(item, names)}")
+        return Target(label=", ".join(value), systems=tuple(value))
+    read.string(ctx, value, path, "a system or sweep name")
+    if value in names:
+        return Target(label=value, systems=(value,))
+    sweep_name, _, curve = value.partition(".")
+    by_name = {s.name: s for s in sweeps}
+    if sweep_name not in by_name:
+        raise ctx.error(path, value, f"no system or sweep of that name{did_you_mean(value, names + list(by_name))}; "
+                                     f"systems: {', '.join(names)}; sweeps: {', '.join(by_name) or 'none'}")
+    laws = by_name[sweep_name].laws if isinstance(by_name[sweep_name], (SweepSpec, PreviewDesignSpec)) else ()
+    if isinstance(by_name[sweep_name], DesignSweepSpec):  # a grid, list or contour: its curves by name
+        laws = by_name[sweep_name].curve_names
+    if curve and curve not in laws:
+        raise ctx.error(path, value, f"sweep {sweep_name} has no curve {json.dumps(curve)}" +
+                        (f"; its curves: {', '.join(laws)}" if laws else " (it has one: name the sweep)"))
+    if not curve and len(laws) > 1:
+        raise ctx.error(path, value, f"sweep {sweep_name} has one curve per law ({', '.join(laws)}): "
+                                     f"name one, e.g. {sweep_name}.{laws[0]}")
+    return Target(label=value, sweep=sweep_name, curve=curve or (laws[0] if laws else None))
+
+
+# ------------------------------------------------------------------- overrides
+
+def parse_override(text: str) -> tuple[str, object]:
+    """'simulation.duration=20.48' -> ('simulation.duration', 20.48): the value
+    is read as a TOML value (number, boolean, array, inline table), else kept
+    as a string."""
+    key, eq, raw = text.partition("=")
+    if not eq or not key.strip():
+        raise ConfigError(f"--set {text}: expected key.path=value, e.g. simulation.duration=20.48")
+    raw = raw.strip()
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return key.strip(), value
+
+
+def _tokens(path: str) -> list:
+    tokens = []
+    for part in path.split("."):
+        match = re.fullmatch(r"([^\[\]]*)((?:\[\d+\])*)", part)
+        if not match or not (match.group(1) or match.group(2)):
+            raise ConfigError(f"--set: {path}: not a key path (write e.g. systems.passive.parameters.Cs)")
+        if match.group(1):
+            tokens.append(match.group(1))
+        tokens += [int(i) for i in re.findall(r"\[(\d+)\]", match.group(2))]
+    return tokens
+
+
+def _apply_override(raw: dict, path: str, value) -> str:
+    """Set one dotted key in the raw scenario; returns its canonical path."""
+    def fail(at, allowed):
+        return ConfigError(f"--set: {at} = {read.show(value)}: {allowed}")
+
+    node, schema, canonical = raw, SCHEMA, ""
+    tokens = _tokens(path)
+    for i, token in enumerate(tokens):
+        last = i == len(tokens) - 1
+        if isinstance(schema, list):  # an array of tables (systems, sweeps): by index or by name
+            entry = str(tokens[i - 1]).removesuffix("s")
+            names = [str(s.get("name")) for s in node if isinstance(s, dict)]
+            if isinstance(token, int) or str(token).isdigit():
+                index = int(token)
+            else:
+                index = names.index(token) if token in names else None
+            if index is None or not 0 <= index < len(node):
+                raise fail(f"{canonical}.{token}" if canonical else token,
+                           f"no such {entry}{did_you_mean(str(token), names)}; {entry}s: {', '.join(names)}")
+            canonical += f"[{index}]"
+            if last:
+                raise fail(canonical, f"a whole {entry} cannot be set; set one of its keys")
+            node, schema = node[index], schema[0]
+            continue
+        key_path = read.join(canonical, str(token))
+        if schema is None:
+            raise fail(key_path, f"{canonical} is a value, not a table")
+        if not isinstance(node, dict):
+            raise fail(key_path, f"{canonical} is {read.show(node)}, not a table; set {canonical} itself")
+        if schema is not PARAMETERS and token not in schema:
+            raise fail(key_path, f"unknown key{did_you_mean(str(token), schema)}; allowed keys: {', '.join(schema)}")
+        child = None if schema is PARAMETERS else schema[token]
+        if last:
+            if isinstance(child, list):
+                raise fail(key_path, f"the {token} cannot be replaced; set one key of one entry")
+            node[token] = value
+            return key_path
+        if token not in node:
+            if isinstance(child, list):
+                raise fail(key_path, f"the scenario has no {token}")
+            node[token] = {}
+        node, schema, canonical = node[token], child, key_path
+    return canonical
+
+
+# ------------------------------------------------------------------------ load
+
+def load(path, overrides=(), fmu_dir: Path = FMU_DIR) -> Scenario:
+    """Read, override and validate a scenario file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML scenario.
+    overrides : sequence of str
+        ``key.path=value`` strings, as given to ``--set``.
+    fmu_dir : Path
+        Folder holding the FMUs (``Road.fmu`` and the vehicles).
+
+    Raises
+    ------
+    ConfigError
+        On the first mistake, with a one-line message.
+    """
+    path = Path(path)
+    file = str(path)
+    raw = read.toml_file(path, "scenario file")
+
+    applied = [_apply_override(raw, *parse_override(text)) for text in overrides]
+    ctx = read.Context(file, applied)
+
+    read.keys(ctx, raw, SCHEMA, "")
+    title = read.string(ctx, read.get(ctx, raw, "title", "", what="a title string"), "title")
+    notes = raw.get("notes", [])
+    if not isinstance(notes, list) or not all(isinstance(n, str) for n in notes):
+        raise ctx.error("notes", notes, "an array of strings is required")
+
+    road_fmu = fmu_dir / f"{ROAD_FMU}.fmu"
+    if not road_fmu.exists():
+        raise ConfigError(f"{file}: the Road FMU {road_fmu} is missing (run `make fmus`)")
+    sim = _simulation(ctx, raw, road_fmu)
+    analysis = _analysis(ctx, raw, sim)
+    report = raw.get("report", {})
+    read.keys(ctx, report, SCHEMA["report"], "report")
+    timeseries = report.get("timeseries", False)
+    if not isinstance(timeseries, bool):
+        raise ctx.error("report.timeseries", timeseries, "true or false is required")
+
+    road = fmu_parameters(ctx, raw.get("road", {}), road_fmu, "road", ROAD_SET_BY_STUDY)
+
+    systems_raw = read.get(ctx, raw, "systems", "", what="at least one [[systems]] table")
+    if not isinstance(systems_raw, list) or not systems_raw:
+        raise ctx.error("systems", systems_raw, "at least one [[systems]] table is required")
+    systems = []
+    for k, entry in enumerate(systems_raw):
+        systems.append(_system(ctx, entry, k, sim, fmu_dir, [n for s in systems for n in s.result_names], road))
+        taken = [n for s in systems[:-1] for n in s.result_names]
+        for name in systems[-1].result_names:
+            if name in taken:
+                raise ctx.error(f"systems[{k}].name", systems[-1].name,
+                                f"its result {name} clashes with another system's (a half car's are name-front, "
+                                "name-rear)")
+
+    from orchestrator.study import parse_sweeps as scenario_sweeps# noqa: PLC0415 (it imports this module's specs)
+
+    sweeps_raw = raw.get("sweeps", [])
+    if not isinstance(sweeps_raw, list):
+        raise ctx.error("sweeps", sweeps_raw, "an array of [[sweeps]] tables is required")
+    sweeps = []
+    for k, entry in enumerate(sweeps_raw):
+        sweeps.append(scenario_sweeps.parse_sweep(ctx, entry, k, [s.name for s in sweeps], fmu_dir, road_fmu, road, systems))
+
+    reference, names = report.get("reference"), [n for s in systems for n in s.result_names]
+    if reference is not None and reference not in names:
+        raise ctx.error("report.reference", reference, f"the name of a system is required"
+                                                       f"{did_you_mean(str(reference), names)}; "
+                                                       f"systems: {', '.join(names)}")
+    for k, spec in enumerate(systems if analysis.kind == "response" else ()):
+        system = spec.build(sim.seeds[0])
+        for j, signal in enumerate(analysis.signals):
+            try:
+                system.variable(signal)
+            except ConfigError as exc:
+                raise ctx.error(f"analysis.signals[{j}]", signal, f"systems[{k}] ({spec.name}): {exc}") from None
+    claims_raw = raw.get("claims", [])
+    if not isinstance(claims_raw, list):
+        raise ctx.error("claims", claims_raw, "an array of [[claims]] tables is required")
+    claims = [_response_claim(ctx, entry, k, systems, analysis) if analysis.kind == "response" else
+              _comparison(ctx, entry, k, systems, sweeps) for k, entry in enumerate(claims_raw)]
+    return Scenario(path=path, title=title, notes=notes, road=road, simulation=sim, analysis=analysis,
+                    timeseries=timeseries, systems=systems, overrides=list(overrides), sweeps=sweeps,
+                    reference=reference, claims=claims)
