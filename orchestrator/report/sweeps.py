@@ -10,15 +10,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+# figures are drawn on matplotlib.figure.Figure, never through pyplot, so a user's backend is left alone
+from matplotlib.figure import Figure
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from orchestrator.analysis import contour, linear# noqa: E402
-from orchestrator.study.sweeps import DERIVED, DesignSweepResult, _short# noqa: E402
+from orchestrator.analysis import contour, linear
+from orchestrator.study.sweeps import DERIVED, DesignSweepResult, _short
 
 __all__ = ["write", "markdown", "unstable_count"]
 
@@ -74,7 +72,8 @@ def _plot_grid(result: DesignSweepResult, path: Path) -> None:
     x_path = spec.curve or next(iter(spec.axes))
     scale, unit = _scale(x_path)
     curves = result.curve_frames()
-    fig, axes = plt.subplots(2, 2, figsize=(11, 8.5), constrained_layout=True)
+    fig = Figure(figsize=(11, 8.5), constrained_layout=True)
+    axes = fig.subplots(2, 2)
     for ax, c in zip(axes.flat[:3], ("sws", "acc", "dtl")):
         for label, frame in curves.items():
             ax.plot(frame[x_path] * scale, frame[c], ".-", lw=1, label=label[len(spec.name) + 1:] if label.startswith(spec.name + ".") else spec.name)
@@ -97,7 +96,6 @@ def _plot_grid(result: DesignSweepResult, path: Path) -> None:
     left_out = int((result.points["reason"] != "").sum())
     fig.suptitle(f"sweep {spec.name}: {len(result.points)} points ({left_out} not used)", fontsize=10)
     fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def _plot_contour(result: DesignSweepResult, path: Path) -> None:
@@ -107,8 +105,8 @@ def _plot_contour(result: DesignSweepResult, path: Path) -> None:
     s_scale, s_unit = _scale(solve)
     usable = result.usable
     curves = result.curve_frames()
-    fig, (ax, side) = plt.subplots(1, 2, figsize=(13, 5.8), constrained_layout=True,
-                                   gridspec_kw={"width_ratios": [1.6, 1]})
+    fig = Figure(figsize=(13, 5.8), constrained_layout=True)
+    (ax, side) = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.6, 1]})
     if result.lines is not None and len(result.lines):
         lines = result.lines[result.lines["reason"] == ""]
         for label, frame in lines.groupby("curve", sort=False):  # constant solved value, across the axis
@@ -157,11 +155,10 @@ def _plot_contour(result: DesignSweepResult, path: Path) -> None:
     side.grid(True, which="both", lw=0.3)
     side.set_title("the member of each family with the target SWS", fontsize=10)
     fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def markdown(result: DesignSweepResult) -> list[str]:
-    from orchestrator.report.write import _table# noqa: PLC0415 - report imports this module
+    from orchestrator.report.write import _table  # noqa: PLC0415 - report imports this module
 
     spec = result.spec
     what = {"grid": "grid", "list": "list of cases", "contour": "equal-workspace contour"}[spec.kind]

@@ -20,20 +20,18 @@ import os
 from datetime import datetime, timezone
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")  # files only; no display needed
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
+# figures are drawn on matplotlib.figure.Figure, never through pyplot, so a user's backend is left alone
+from matplotlib.figure import Figure
+import numpy as np
+import pandas as pd
 
 from orchestrator.analysis import linear
 from orchestrator.study import preview, response
-from orchestrator.report import folders as results# noqa: E402
-from orchestrator.report.folders import MARKER# noqa: E402,F401 (part of this module's interface)
-from orchestrator.control.sweep import plot_fig43# noqa: E402
-from orchestrator.errors import ConfigError# noqa: E402
-from orchestrator.study.scenario import CRITERIA, enum_name# noqa: E402
+from orchestrator.report import folders as results
+from orchestrator.report.folders import MARKER  # noqa: F401 (part of this module's interface)
+from orchestrator.control.sweep import plot_fig43
+from orchestrator.errors import ConfigError
+from orchestrator.study.scenario import CRITERIA, enum_name
 from orchestrator.study.run import (
     PLOT_VARIABLES,
     TIE,
@@ -41,12 +39,12 @@ from orchestrator.study.run import (
     DesignTable,
     StudyResult,
     SweepResult,
-    # noqa: E402                     SystemResult,
+    SystemResult,
     curve_table,
 )
-from orchestrator.fmi.system import model_description# noqa: E402
-from orchestrator.report import sweeps as sweep_report# noqa: E402
-from orchestrator.study.sweeps import DesignSweepResult# noqa: E402
+from orchestrator.fmi.system import model_description
+from orchestrator.report import sweeps as sweep_report
+from orchestrator.study.sweeps import DesignSweepResult
 
 __all__ = ["clear_previous", "write", "metrics_table", "plot_acc_dtl", "fig92", "MARKER"]
 
@@ -110,11 +108,11 @@ def _write_all(result: StudyResult, folder: Path) -> list[str]:
     if any(not isinstance(sweep, DesignTable) for sweep in result.sweeps):
         curves = curve_table(result)
         curves.to_csv(folder / "curves.csv", index=False, float_format="%.9g")
-        fig, ax = plt.subplots(figsize=(7.5, 5.5), constrained_layout=True)
+        fig = Figure(figsize=(7.5, 5.5), constrained_layout=True)
+        ax = fig.subplots()
         plot_acc_dtl(ax, metrics, curves)
         ax.set_title(result.scenario.title, fontsize=9)
         fig.savefig(folder / "acc_dtl.png", dpi=120)
-        plt.close(fig)
         files += ["curves.csv", "acc_dtl.png"]
     (folder / "report.md").write_text(_markdown(result, files), encoding="utf-8")
     return ["report.md"] + files
@@ -232,7 +230,8 @@ def _plot(system: SystemResult, result: StudyResult, path: Path, reference: Syst
     f = system.frequency
     shown = (f >= lo / 1.5) & (f <= hi * 1.5)
     seeds = len(result.scenario.simulation.seeds)
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
+    fig = Figure(figsize=(11, 4.2), constrained_layout=True)
+    axes = fig.subplots(1, 2)
     panels = [("ACC", f"weighted body acceleration ({result.scenario.analysis.weighting}), (m/s$^2$)$^2$/Hz"),
               ("DTL", "dynamic tyre load, kN$^2$/Hz")]
     for ax, (c, label) in zip(axes, panels):
@@ -257,7 +256,6 @@ def _plot(system: SystemResult, result: StudyResult, path: Path, reference: Syst
         ax.legend(fontsize=8, loc="lower left")
     fig.suptitle(f"{system.spec.name}: {result.scenario.title}", fontsize=10)
     fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def _damper_plots(system: SystemResult, folder: Path) -> list[str]:
@@ -277,7 +275,8 @@ def _plot_force_velocity(system: SystemResult, path: Path) -> None:
     frame, car = system.first_record, system.spec.vehicle_values
     v, force = frame["car.suspension_velocity"].to_numpy(), frame["car.damper_force"].to_numpy() / 1e3
     stride = max(1, len(v) // SCATTER_POINTS)  # drawing more points than the figure resolves only costs time
-    fig, ax = plt.subplots(figsize=(6.5, 4.8), constrained_layout=True)
+    fig = Figure(figsize=(6.5, 4.8), constrained_layout=True)
+    ax = fig.subplots()
     ax.scatter(v[::stride], force[::stride], s=1, alpha=0.3, lw=0, rasterized=True,
                label="first seed, every communication step" if stride == 1 else f"first seed, every {stride}th step")
     edge, top = 1.05 * np.max(np.abs(v)), 1.1 * np.max(np.abs(force))
@@ -293,7 +292,6 @@ def _plot_force_velocity(system: SystemResult, path: Path) -> None:
     ax.set_title(f"{system.spec.name}: force against velocity", fontsize=10)
     ax.legend(fontsize=8, loc="upper left", markerscale=8)
     fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def _plot_switching(system: SystemResult, path: Path) -> None:
@@ -302,7 +300,8 @@ def _plot_switching(system: SystemResult, path: Path) -> None:
     frame = frame[frame["time"] < frame["time"].iloc[0] + 1.0]
     t = frame["time"].to_numpy()
     body, wheel = frame["car.body_velocity"].to_numpy(), frame["car.wheel_velocity"].to_numpy()
-    fig, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(8, 5.5), constrained_layout=True)
+    fig = Figure(figsize=(8, 5.5), constrained_layout=True)
+    (top, bottom) = fig.subplots(2, 1, sharex=True)
     top.plot(t, body, lw=1.0, label="body velocity z2'")
     top.plot(t, body - wheel, lw=1.0, label="relative velocity z2' - z1'")
     top.axhline(0.0, color="0.7", lw=0.5)
@@ -316,7 +315,6 @@ def _plot_switching(system: SystemResult, path: Path) -> None:
     bottom.legend(fontsize=8)
     top.set_title(f"{system.spec.name}: one second of switching", fontsize=10)
     fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 #: File prefix and plot for each controller in PLOT_VARIABLES.
@@ -345,12 +343,12 @@ def _plot_fig72(sweep: DesignTable, metrics: pd.DataFrame, path: Path) -> None:
     frames = [pd.DataFrame({"curve": law, "acc": frame["acc"], "dtl": frame["dtl"]})
               for law, frame in sweep.usable.items() if len(frame)]
     curves = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=["curve", "acc", "dtl"])
-    fig, ax = plt.subplots(figsize=(7.5, 5.5), constrained_layout=True)
+    fig = Figure(figsize=(7.5, 5.5), constrained_layout=True)
+    ax = fig.subplots()
     plot_acc_dtl(ax, metrics[metrics["system"].str.endswith("-rear")], curves)
     ax.set_title(f"rear of the vehicle: active laws at rear SWS = {sweep.spec.sws:g} m (exact delay); "
                  "systems co-simulated at their own SWS", fontsize=9)
     fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def fig92(folders: list[Path], out: Path) -> Path:
@@ -367,7 +365,8 @@ def fig92(folders: list[Path], out: Path) -> Path:
                        else pd.DataFrame(columns=["curve", "acc", "dtl"])))
     if not panels:
         raise ConfigError("fig92: give at least one results folder")
-    fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 4.8), squeeze=False, constrained_layout=True)
+    fig = Figure(figsize=(5.5 * len(panels), 4.8), constrained_layout=True)
+    axes = fig.subplots(1, len(panels), squeeze=False)
     for ax, (name, table, curves) in zip(axes[0], panels):
         plot_acc_dtl(ax, table, curves)
         ax.set_title(name if len(curves) else f"{name} (no curves.csv: systems only)", fontsize=10)
@@ -380,7 +379,6 @@ def fig92(folders: list[Path], out: Path) -> Path:
     except OSError as exc:
         raise ConfigError(f"--out {out}: cannot be written ({exc.strerror or exc})") from None
     finally:
-        plt.close(fig)
         partial.unlink(missing_ok=True)
     return out
 

@@ -13,16 +13,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import matplotlib
+# figures are drawn on matplotlib.figure.Figure, never through pyplot, so a user's backend is left alone
+from matplotlib.figure import Figure
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")  # files only; no display needed
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from orchestrator.errors import SimulationError# noqa: E402
-from orchestrator.fmi.master import simulate as simulate_system# noqa: E402
-from orchestrator.study.scenario import ResponseClaim, Scenario, SystemSpec, enum_name# noqa: E402
+from orchestrator.errors import SimulationError
+from orchestrator.fmi.master import simulate as simulate_system
+from orchestrator.study.scenario import ResponseClaim, Scenario, SystemSpec, enum_name
 
 __all__ = ["ResponseResult", "front_contact", "rear_contact", "simulate", "excursions", "check", "plot", "table"]
 
@@ -106,7 +104,8 @@ def _display(signal: str) -> tuple[float, str]:
 
 def plot(results: list[ResponseResult], signals: tuple[str, ...], path, title: str = "") -> None:
     """One panel per signal, every system overlaid; the rear wheel's contact marked."""
-    fig, axes = plt.subplots(len(signals), 1, figsize=(8, 2.6 * len(signals)), sharex=True, constrained_layout=True)
+    fig = Figure(figsize=(8, 2.6 * len(signals)), constrained_layout=True)
+    axes = fig.subplots(len(signals), 1, sharex=True)
     axes = np.atleast_1d(axes)
     for ax, signal in zip(axes, signals):
         scale, unit = _display(signal)
@@ -122,4 +121,3 @@ def plot(results: list[ResponseResult], signals: tuple[str, ...], path, title: s
                       f"the rear at {results[0].rear_contact:.3g} s (dashed)", fontsize=9)
     axes[-1].set_xlabel("time after the front wheel meets the step, s")
     fig.savefig(path, dpi=120)
-    plt.close(fig)

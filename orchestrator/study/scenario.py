@@ -975,7 +975,7 @@ def load(path, overrides=(), fmu_dir: Path = FMU_DIR) -> Scenario:
                                 f"its result {name} clashes with another system's (a half car's are name-front, "
                                 "name-rear)")
 
-    from orchestrator.study import parse_sweeps as scenario_sweeps# noqa: PLC0415 (it imports this module's specs)
+    from orchestrator.study import parse_sweeps as scenario_sweeps  # noqa: PLC0415 (it imports this module's specs)
 
     sweeps_raw = raw.get("sweeps", [])
     if not isinstance(sweeps_raw, list):

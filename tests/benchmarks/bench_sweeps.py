@@ -27,7 +27,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))  # run from anywhere without installing
 
-from orchestrator.study import scenario, sweeps# noqa: E402
+from orchestrator.study import scenario, sweeps
 
 EXACT_BUDGET_S = 5.0
 SPEEDUP_TARGET = 1.8
