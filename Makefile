@@ -16,7 +16,7 @@ STAMP := $(VENV)/.installed
 
 MODELS := $(patsubst models/%/variables.toml,%,$(wildcard models/*/variables.toml))
 FMUS := $(patsubst %,fmus/%.fmu,$(MODELS))
-# every model may include the shared headers of models/common
+# every model may include the shared headers and variable tables of models/common
 RUNTIME := $(wildcard models/runtime/*) $(wildcard models/common/*) models/fmu_build.py
 
 .PHONY: all setup fmus test test-kernels check-fmus fuzz scenario bench clean

@@ -1,8 +1,10 @@
 """Build one FMI 2.0 Co-Simulation FMU from a model folder.
 
 A model folder holds `variables.toml` (the declarative variable table) and
-`model.c` (the physics). From the table this script generates the C variable
-table (`variables.h`), the amalgamated translation unit (`fmu.c`) and
+`model.c` (the physics). A declaration several models share is written once, in
+a common table models/common/<table>.toml that the model's table includes (see
+"includes" below). From the table this script generates the C variable table
+(`variables.h`), the amalgamated translation unit (`fmu.c`) and
 `modelDescription.xml` (with lxml), compiles the binary with gcc and packs the
 FMU with its sources, so `fmpy compile` can rebuild it.
 
@@ -25,7 +27,7 @@ import sys
 import tomllib
 import uuid
 import zipfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from lxml import etree
@@ -125,15 +127,20 @@ def _require(cond: bool, where: str, message: str) -> None:
         raise TableError(f"{where}: {message}")
 
 
-def load_model(folder: Path) -> Model:
-    """Read and check a model's variables.toml."""
-    path = folder / "variables.toml"
+def _read_toml(path: Path, missing: str) -> dict:
+    """A TOML file's data; `missing` is the whole error message when there is no such file."""
     try:
-        data = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text())
     except FileNotFoundError:
-        raise TableError(f"{path}: file not found (every model folder needs a variables.toml)") from None
+        raise TableError(missing) from None
     except tomllib.TOMLDecodeError as exc:
         raise TableError(f"{path}: not valid TOML: {exc}") from None
+
+
+def load_model(folder: Path) -> Model:
+    """Read and check a model's variables.toml, with the common tables it includes."""
+    path = folder / "variables.toml"
+    data = _read_toml(path, f"{path}: file not found (every model folder needs a variables.toml)")
     where = str(path)
     _require(set(data) <= {"model", "types", "variables"}, where,
              f"unknown top-level key(s) {sorted(set(data) - {'model', 'types', 'variables'})}; "
@@ -145,6 +152,7 @@ def load_model(folder: Path) -> Model:
              "model.name must be a C identifier")
     _require(head["name"] == folder.name, where,
              f"model.name = '{head['name']}' must equal the folder name '{folder.name}'")
+    declarations, types = resolve_includes(data, where, folder.parent / "common")
     model = Model(
         name=head["name"],
         description=head.get("description", ""),
@@ -155,39 +163,133 @@ def load_model(folder: Path) -> Model:
         max_output_derivative_order=int(head.get("max_output_derivative_order", 0)),
         sources=list(head.get("sources", [])),
         experiment=dict(head.get("experiment", {})),
-        types=dict(data.get("types", {})),
+        types={tname: t for tname, (t, _) in types.items()},
     )
     for name in model.states + model.discrete:
         _require(isinstance(name, str) and bool(C_NAME.match(name)), where,
                  f"model.states/discrete: '{name}' must be a C identifier")
-    for tname, t in model.types.items():
-        _require(C_NAME.match(tname) is not None and tname not in BASIC_TYPES, where,
+    for tname, (t, declared_in) in types.items():
+        _require(C_NAME.match(tname) is not None and tname not in BASIC_TYPES, declared_in,
                  f"types.{tname}: the name must be a C identifier other than a basic type")
         items = t.get("items", [])
-        _require(len(items) > 0, where, f"types.{tname}.items must list at least one item")
+        _require(len(items) > 0, declared_in, f"types.{tname}.items must list at least one item")
         for item in items:
             _require(set(item) <= {"name", "value", "description"} and C_NAME.match(str(item.get("name", ""))) is not None
-                     and isinstance(item.get("value"), int), where,
+                     and isinstance(item.get("value"), int), declared_in,
                      f"types.{tname}.items: each item needs a C-identifier name and an integer value")
-    _parse_variables(model, data.get("variables", []), where)
-    model.guid = "{" + str(uuid.uuid5(GUID_NAMESPACE, json.dumps(data, sort_keys=True))) + "}"
+    _parse_variables(model, declarations, where)
+    # The GUID hashes the table as if every include were written out where it stands: moving a
+    # declaration into a common table keeps it, editing the declaration there changes it.
+    resolved = dict(data)
+    if "variables" in data:
+        resolved["variables"] = [d.row for d in declarations]
+    if model.types:
+        resolved["types"] = model.types
+    model.guid = "{" + str(uuid.uuid5(GUID_NAMESPACE, json.dumps(resolved, sort_keys=True))) + "}"
     return model
 
 
-def _parse_variables(model: Model, rows: list, where: str) -> None:
-    names, vrs = set(), set()
-    slots = {t: 0 for t in BASIC_TYPES}
-    for k, row in enumerate(rows):
+# ---------------------------------------------------------------- includes
+# A declaration shared by several models lives once in a common table,
+# models/common/<table>.toml (keys `types` and `variables`, as in a model's table).
+# A model takes it with an include row in its own [[variables]] list:
+#
+#     [[variables]]
+#     from = "half_car"
+#     include = ["Mb", "Ib"]
+#
+# The named declarations replace the include row where it stands, in the listed
+# order, so a model's variable order (and with it the ModelVariables index and
+# the C slot of each variable) is what it reads in its own table. An enumeration
+# type comes along with the first included variable of that type, after the
+# model's own types. A common table may include from another one.
+
+COMMON_KEYS = {"types", "variables"}
+INCLUDE_KEYS = {"from", "include"}
+
+
+@dataclass
+class Declaration:
+    """One variable row and where it is written, for error messages."""
+    row: dict
+    where: str           # the file declaring it
+    at: str              # its place in that file, e.g. variables[3]
+    via: str = ""        # the include row that brought it into the model, if one did
+
+
+def _place(d: Declaration) -> str:
+    return f"{d.where} {d.at}" + (f" (included by {d.via})" if d.via else "")
+
+
+def resolve_includes(data: dict, where: str, common: Path,
+                     chain: tuple[str, ...] = ()) -> tuple[list[Declaration], dict[str, tuple[dict, str]]]:
+    """A table's declarations with every include row resolved, and its enumeration types
+    (name -> (definition, the file declaring it)). `chain` lists the common tables being
+    resolved, to refuse a cycle."""
+    types = {tname: (t, where) for tname, t in data.get("types", {}).items()}
+    declarations = []
+    for k, row in enumerate(data.get("variables", [])):
         at = f"variables[{k}]"
+        if not INCLUDE_KEYS & set(row):
+            declarations.append(Declaration(row, where, at))
+            continue
+        for d, typed in _included(row, where, at, common, chain):
+            declarations.append(d)
+            if typed is not None:
+                tname = d.row["type"]
+                known = types.setdefault(tname, typed)
+                _require(known[1] == typed[1], where, f"{at}: the type '{tname}' of '{d.row['name']}' is declared "
+                         f"in both {known[1]} and {typed[1]}")
+    return declarations, types
+
+
+def _included(row: dict, where: str, at: str, common: Path,
+              chain: tuple[str, ...]) -> list[tuple[Declaration, tuple[dict, str] | None]]:
+    """The declarations an include row names, each with its enumeration type (None for a basic type)."""
+    _require(set(row) == INCLUDE_KEYS, where, f"{at}: an include row has exactly the keys 'from' (a table in "
+             f"{common}) and 'include' (the names to take from it), not {sorted(set(row))}")
+    source, names = row["from"], row["include"]
+    _require(isinstance(source, str) and C_NAME.match(source) is not None, where,
+             f"{at}.from must name a table in {common}, e.g. 'half_car' for half_car.toml")
+    _require(isinstance(names, list) and len(names) > 0 and all(isinstance(n, str) for n in names), where,
+             f"{at}.include must list the names of the variables to take from '{source}'")
+    _require(source not in chain, where, f"{at}.from = '{source}' closes an include cycle: "
+             + " -> ".join(chain + (source,)))
+    path = common / f"{source}.toml"
+    data = _read_toml(path, f"{where}: {at}.from = '{source}': there is no common table {path}")
+    _require(set(data) <= COMMON_KEYS, str(path), f"unknown top-level key(s) {sorted(set(data) - COMMON_KEYS)}; "
+             "allowed in a common table: types, variables")
+    declarations, types = resolve_includes(data, str(path), common, chain + (source,))
+    by_name = {}
+    for d in declarations:
+        name = d.row.get("name")
+        if name in by_name:
+            raise TableError(f"{path}: variable '{name}' is declared twice: {_place(by_name[name])} and {_place(d)}")
+        by_name[name] = d
+    for name in names:
+        _require(name in by_name, where, f"{at}.include names '{name}', which {path} does not declare")
+    return [(replace(by_name[name], via=f"{where} {at}"), types.get(by_name[name].row.get("type")))
+            for name in names]
+
+
+def _parse_variables(model: Model, declarations: list[Declaration], table: str) -> None:
+    """Check each declaration against the file that declares it, then the table as a whole."""
+    first_with_name, first_with_vr = {}, {}
+    slots = {t: 0 for t in BASIC_TYPES}
+    for d in declarations:
+        row, where, at = d.row, d.where, d.at
         _require(set(row) <= VARIABLE_KEYS, where,
                  f"{at}: unknown key(s) {sorted(set(row) - VARIABLE_KEYS)}; allowed: {', '.join(sorted(VARIABLE_KEYS))}")
         name = row.get("name")
         _require(isinstance(name, str) and C_NAME.match(name) is not None, where, f"{at}.name must be a C identifier")
-        at = f"variables[{k}] ('{name}')"
-        _require(name not in names, where, f"{at}: the name is declared twice")
+        at = f"{d.at} ('{name}')"
+        if name in first_with_name:
+            raise TableError(f"{table}: variable '{name}' is declared twice: {_place(first_with_name[name])} "
+                             f"and {_place(d)}")
         vr = row.get("vr")
         _require(isinstance(vr, int) and 0 <= vr < 100000, where, f"{at}.vr must be an integer in 0..99999")
-        _require(vr not in vrs, where, f"{at}.vr = {vr} is already used")
+        if vr in first_with_vr:
+            raise TableError(f"{table}: variable '{name}': vr = {vr} is already used by {_place(first_with_vr[vr])}")
         vtype = row.get("type", "Real")
         _require(vtype in BASIC_TYPES or vtype in model.types, where,
                  f"{at}.type = '{vtype}' is not one of {sorted(BASIC_TYPES | set(model.types))}")
@@ -239,22 +341,21 @@ def _parse_variables(model: Model, rows: list, where: str) -> None:
         var.index = len(model.variables) + 1
         var.slot = slots[var.basic_type]
         slots[var.basic_type] += 1
-        names.add(name)
-        vrs.add(vr)
+        first_with_name[name] = first_with_vr[vr] = d
         model.variables.append(var)
     by_name = {v.name: v for v in model.variables}
     for v in model.variables:
         for dep in v.depends:
-            _require(dep in by_name and by_name[dep].causality == "input", where,
+            _require(dep in by_name and by_name[dep].causality == "input", table,
                      f"variable '{v.name}': depends names '{dep}', which is not an input")
         if v.limit is not None:
             bound = by_name.get(v.limit)
             _require(bound is not None and bound.type == "Real" and bound.causality == "parameter"
-                     and bound.min is not None and bound.min > 0, where,
+                     and bound.min is not None and bound.min > 0, table,
                      f"variable '{v.name}': limit names '{v.limit}', which is not a Real parameter with min > 0")
     if model.states:
         step = by_name.get("integrator_step")
-        _require(step is not None and step.type == "Real" and step.causality == "parameter", where,
+        _require(step is not None and step.type == "Real" and step.causality == "parameter", table,
                  "a model with states needs a Real parameter 'integrator_step'")
 
 
