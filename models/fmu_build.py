@@ -33,7 +33,8 @@ from pathlib import Path
 from lxml import etree
 
 RUNTIME = Path(__file__).resolve().parent / "runtime"
-RUNTIME_SOURCES = ["fmu_model.h", "fmu_runtime.c"]
+# fmu_runtime.c includes its parts, fmu_model.h is the contract with the model: ship them all
+RUNTIME_SOURCES = sorted(p.name for p in RUNTIME.glob("*.[ch]"))
 CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror", "-fvisibility=hidden"]
 GUID_NAMESPACE = uuid.UUID("8a1f4c52-6e0b-4d55-9a43-3c1d2b7e9f10")
 LOG_CATEGORIES = {

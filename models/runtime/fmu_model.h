@@ -1,8 +1,8 @@
 /*
- * The contract between the generic FMI 2.0 Co-Simulation layer (fmu_runtime.c)
- * and one model. A model supplies its physics as a few hooks; its variable
- * table is generated from the model's variables.toml (variables.h), so nothing
- * about a variable is written twice by hand.
+ * The contract between the generic FMI 2.0 Co-Simulation layer (fmu_runtime.c
+ * and its parts) and one model. A model supplies its physics as a few hooks;
+ * its variable table is generated from the model's variables.toml (variables.h),
+ * so nothing about a variable is written twice by hand.
  *
  * Everything here has internal linkage: each FMU is built as one translation
  * unit (fmu.c includes the model and the runtime), so the binary exports the

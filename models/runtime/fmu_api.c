@@ -1,0 +1,418 @@
+/*
+ * Part of the runtime (fmu_runtime.c): the FMI 2.0 entry points, the only
+ * functions with external linkage. Each checks that the call is legal in the
+ * instance's state and its arguments are there, then hands over to the part
+ * that does the work.
+ */
+
+#define INSTANCE(c) FmuInstance *m = (FmuInstance *)(c)
+#define REQUIRE(call, legal)                  \
+    do {                                      \
+        if (!fmu_allowed(m, call, legal)) return fmi2Error; \
+    } while (0)
+#define REQUIRE_ARG(cond, call, what)                                     \
+    do {                                                                  \
+        if (!(cond)) return fmu_fail(m, "%s: %s must not be NULL", call, what); \
+    } while (0)
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String categories[]) {
+    INSTANCE(c);
+    REQUIRE("fmi2SetDebugLogging", LEGAL_SET_DEBUG_LOGGING);
+    (void)n;
+    (void)categories;
+    m->logging_on = on != fmi2False;
+    return fmi2OK;
+}
+
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String resources,
+                              const fmi2CallbackFunctions *functions, fmi2Boolean visible, fmi2Boolean logging_on) {
+    (void)resources; /* may be NULL: the models need no resources */
+    (void)visible;
+    return fmu_instantiate(name, type, guid, functions, logging_on);
+}
+
+void fmi2FreeInstance(fmi2Component c) { fmu_free_instance((FmuInstance *)c); }
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolerance_defined, fmi2Real tolerance,
+                               fmi2Real start_time, fmi2Boolean stop_time_defined, fmi2Real stop_time) {
+    INSTANCE(c);
+    REQUIRE("fmi2SetupExperiment", LEGAL_SETUP_EXPERIMENT);
+    (void)tolerance_defined; /* fixed-step integration: the step is the integrator_step parameter */
+    (void)tolerance;
+    if (!isfinite(start_time)) return fmu_fail(m, "fmi2SetupExperiment: startTime = %g is not finite", start_time);
+    if (stop_time_defined && !(stop_time >= start_time))
+        return fmu_fail(m, "fmi2SetupExperiment: stopTime = %.17g is before startTime = %.17g", stop_time, start_time);
+    m->start_time = m->time = start_time;
+    m->stop_time_defined = stop_time_defined != fmi2False;
+    m->stop_time = m->stop_time_defined ? stop_time : 0.0;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+    INSTANCE(c);
+    REQUIRE("fmi2EnterInitializationMode", LEGAL_ENTER_INIT);
+    m->state = FMU_INITIALIZATION_MODE;
+    return fmi2OK;
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    fmi2Status status;
+    INSTANCE(c);
+    REQUIRE("fmi2ExitInitializationMode", LEGAL_EXIT_INIT);
+    status = fmu_initial_values(m, "fmi2ExitInitializationMode");
+    if (status > fmi2Warning) return status;
+    m->state = FMU_STEP_COMPLETE;
+    return status;
+}
+
+fmi2Status fmi2Terminate(fmi2Component c) {
+    INSTANCE(c);
+    REQUIRE("fmi2Terminate", LEGAL_TERMINATE);
+    m->state = FMU_TERMINATED;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Reset(fmi2Component c) {
+    INSTANCE(c);
+    REQUIRE("fmi2Reset", LEGAL_RESET);
+    fmu_to_instantiated(m);
+    return fmi2OK;
+}
+
+/* The typed getters and setters, written once: the caller's array holds the
+   C type of `type` (fmu_copy_out, fmu_copy_in). */
+static fmi2Status fmu_get_values(fmi2Component c, const char *call, FmuType type, const fmi2ValueReference vr[],
+                                 size_t n, void *values) {
+    fmi2Status status = fmi2OK;
+    INSTANCE(c);
+    REQUIRE(call, LEGAL_GET);
+    REQUIRE_ARG(n == 0 || (vr && values), call, "vr and value");
+    if (type != FMU_STRING) status = fmu_before_get(m, call); /* a String is never computed */
+    if (status > fmi2Warning) return status;
+    for (size_t k = 0; k < n; k++) {
+        const FmuVariable *v = fmu_variable(m, vr[k], type, call);
+        if (!v) return fmi2Error;
+        fmu_copy_out(m, v, values, k);
+    }
+    return status;
+}
+
+static fmi2Status fmu_set_values(fmi2Component c, const char *call, FmuType type, const fmi2ValueReference vr[],
+                                 size_t n, const void *values) {
+    INSTANCE(c);
+    REQUIRE(call, LEGAL_SET);
+    REQUIRE_ARG(n == 0 || (vr && values), call, "vr and value");
+    for (size_t k = 0; k < n; k++) {
+        const FmuVariable *v = fmu_variable(m, vr[k], type, call);
+        if (!v || !fmu_settable(m, v, call) || !fmu_copy_in(m, v, values, k, call)) return fmi2Error;
+    }
+    m->outputs_stale = 1;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real value[]) {
+    return fmu_get_values(c, "fmi2GetReal", FMU_REAL, vr, n, value);
+}
+
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer value[]) {
+    return fmu_get_values(c, "fmi2GetInteger", FMU_INTEGER, vr, n, value);
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean value[]) {
+    return fmu_get_values(c, "fmi2GetBoolean", FMU_BOOLEAN, vr, n, value);
+}
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String value[]) {
+    return fmu_get_values(c, "fmi2GetString", FMU_STRING, vr, n, value);
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real value[]) {
+    return fmu_set_values(c, "fmi2SetReal", FMU_REAL, vr, n, value);
+}
+
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer value[]) {
+    return fmu_set_values(c, "fmi2SetInteger", FMU_INTEGER, vr, n, value);
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean value[]) {
+    return fmu_set_values(c, "fmi2SetBoolean", FMU_BOOLEAN, vr, n, value);
+}
+
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String value[]) {
+    return fmu_set_values(c, "fmi2SetString", FMU_STRING, vr, n, value);
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    FmuSavedState *saved;
+    INSTANCE(c);
+    REQUIRE("fmi2GetFMUstate", LEGAL_FMU_STATE);
+    REQUIRE_ARG(state, "fmi2GetFMUstate", "FMUstate");
+    saved = *state;
+    if (!saved) {
+        saved = fmu_calloc(m, 1, sizeof *saved);
+        if (!saved) return fmu_fail(m, "fmi2GetFMUstate: out of memory");
+    }
+    {
+        size_t size = fmu_state_size(m);
+        if (saved->size != size) {
+            fmu_free(m, saved->bytes);
+            saved->bytes = fmu_calloc(m, size, 1);
+            saved->size = saved->bytes ? size : 0;
+            if (!saved->bytes) {
+                if (!*state) fmu_free(m, saved);
+                return fmu_fail(m, "fmi2GetFMUstate: out of memory");
+            }
+        }
+        fmu_state_write(m, saved->bytes, size);
+    }
+    *state = saved;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
+    const FmuSavedState *saved = state;
+    INSTANCE(c);
+    REQUIRE("fmi2SetFMUstate", LEGAL_FMU_STATE);
+    REQUIRE_ARG(saved, "fmi2SetFMUstate", "FMUstate");
+    return fmu_state_read(m, saved->bytes, saved->size, "fmi2SetFMUstate");
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    INSTANCE(c);
+    REQUIRE("fmi2FreeFMUstate", LEGAL_FMU_STATE);
+    if (state && *state) {
+        FmuSavedState *saved = *state;
+        fmu_free(m, saved->bytes);
+        fmu_free(m, saved);
+        *state = NULL;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
+    const FmuSavedState *saved = state;
+    INSTANCE(c);
+    REQUIRE("fmi2SerializedFMUstateSize", LEGAL_FMU_STATE);
+    REQUIRE_ARG(saved && size, "fmi2SerializedFMUstateSize", "FMUstate and size");
+    *size = saved->size;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size) {
+    const FmuSavedState *saved = state;
+    INSTANCE(c);
+    REQUIRE("fmi2SerializeFMUstate", LEGAL_FMU_STATE);
+    REQUIRE_ARG(saved && bytes, "fmi2SerializeFMUstate", "FMUstate and bytes");
+    if (!saved->bytes)
+        return fmu_fail(m, "fmi2SerializeFMUstate: the FMUstate is empty (the call that should have filled it failed)");
+    if (size != saved->size)
+        return fmu_fail(m, "fmi2SerializeFMUstate: buffer of %zu bytes given, the state has %zu", size, saved->size);
+    memcpy(bytes, saved->bytes, size);
+    return fmi2OK;
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state) {
+    FmuSavedState *saved;
+    fmi2Status status;
+    INSTANCE(c);
+    REQUIRE("fmi2DeSerializeFMUstate", LEGAL_FMU_STATE);
+    REQUIRE_ARG(bytes && state, "fmi2DeSerializeFMUstate", "bytes and FMUstate");
+    /* Validate by loading into a scratch copy of this instance's state. */
+    {
+        FmuSavedState current = {0, NULL};
+        current.size = fmu_state_size(m);
+        current.bytes = fmu_calloc(m, current.size, 1);
+        if (!current.bytes) return fmu_fail(m, "fmi2DeSerializeFMUstate: out of memory");
+        fmu_state_write(m, current.bytes, current.size);
+        status = fmu_state_read(m, (const unsigned char *)bytes, size, "fmi2DeSerializeFMUstate");
+        if (status <= fmi2Warning) status = fmu_state_read(m, current.bytes, current.size, "fmi2DeSerializeFMUstate");
+        else {
+            FmuLifecycle failed = m->state;
+            fmu_state_read(m, current.bytes, current.size, "fmi2DeSerializeFMUstate");
+            m->state = failed;
+        }
+        fmu_free(m, current.bytes);
+        if (status > fmi2Warning) return status;
+    }
+    saved = *state;
+    if (!saved) {
+        saved = fmu_calloc(m, 1, sizeof *saved);
+        if (!saved) return fmu_fail(m, "fmi2DeSerializeFMUstate: out of memory");
+    }
+    fmu_free(m, saved->bytes);
+    saved->bytes = fmu_calloc(m, size, 1);
+    saved->size = saved->bytes ? size : 0;
+    if (!saved->bytes) {
+        if (!*state) fmu_free(m, saved);
+        return fmu_fail(m, "fmi2DeSerializeFMUstate: out of memory");
+    }
+    memcpy(saved->bytes, bytes, size);
+    saved->size = size;
+    *state = saved;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vu[], size_t nu,
+                                        const fmi2ValueReference vk[], size_t nk, const fmi2Real dvk[],
+                                        fmi2Real dvu[]) {
+    INSTANCE(c);
+    (void)vu; (void)nu; (void)vk; (void)nk; (void)dvk; (void)dvu;
+    if (!m) return fmi2Error;
+    return fmu_fail(m, "fmi2GetDirectionalDerivative: not provided (providesDirectionalDerivative=\"false\")");
+}
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                       const fmi2Integer order[], const fmi2Real value[]) {
+    INSTANCE(c);
+    REQUIRE("fmi2SetRealInputDerivatives", LEGAL_INPUT_DERIVATIVES);
+    REQUIRE_ARG(n == 0 || (vr && order && value), "fmi2SetRealInputDerivatives", "vr, order and value");
+    for (size_t k = 0; k < n; k++) {
+        const FmuVariable *v = fmu_variable(m, vr[k], FMU_REAL, "fmi2SetRealInputDerivatives");
+        if (!v) return fmi2Error;
+        if (v->causality != FMU_INPUT || v->variability != FMU_CONTINUOUS)
+            return fmu_fail(m, "fmi2SetRealInputDerivatives: '%s' is not a continuous input", v->name);
+        if (order[k] < 1 || order[k] > FMU_MAX_INPUT_DERIVATIVE_ORDER)
+            return fmu_fail(m, "fmi2SetRealInputDerivatives: order %d for '%s' is outside 1..%d", (int)order[k],
+                            v->name, FMU_MAX_INPUT_DERIVATIVE_ORDER);
+        if (!isfinite(value[k]))
+            return fmu_fail(m, "fmi2SetRealInputDerivatives: derivative of '%s' = %g is not finite", v->name,
+                            value[k]);
+        m->input_derivatives[(size_t)v->slot * FMU_MAX_INPUT_DERIVATIVE_ORDER + (size_t)(order[k] - 1)] = value[k];
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                        const fmi2Integer order[], fmi2Real value[]) {
+    fmi2Status status = fmi2OK;
+    INSTANCE(c);
+    REQUIRE("fmi2GetRealOutputDerivatives", LEGAL_OUTPUT_DERIVATIVES);
+    REQUIRE_ARG(n == 0 || (vr && order && value), "fmi2GetRealOutputDerivatives", "vr, order and value");
+    for (size_t k = 0; k < n; k++) {
+        const FmuVariable *v = fmu_variable(m, vr[k], FMU_REAL, "fmi2GetRealOutputDerivatives");
+        if (!v) return fmi2Error;
+        if (v->causality != FMU_OUTPUT)
+            return fmu_fail(m, "fmi2GetRealOutputDerivatives: '%s' is not an output", v->name);
+        if (order[k] < 1 || order[k] > m->model->max_output_derivative_order || !m->model->hooks->output_derivative)
+            return fmu_fail(m, "fmi2GetRealOutputDerivatives: order %d for '%s' is outside 1..%d", (int)order[k],
+                            v->name, m->model->max_output_derivative_order);
+        status = fmu_worst(status, m->model->hooks->output_derivative(m, v->slot, (int)order[k], &value[k]));
+        if (status > fmi2Warning) return fmu_hook_failed(m, "fmi2GetRealOutputDerivatives", "output_derivative", status);
+    }
+    return status;
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real tc, fmi2Real h, fmi2Boolean no_set_prior) {
+    INSTANCE(c);
+    REQUIRE("fmi2DoStep", LEGAL_DO_STEP);
+    (void)no_set_prior;
+    return fmu_do_step(m, tc, h);
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c) {
+    INSTANCE(c);
+    if (!m) return fmi2Error;
+    return fmu_fail(m, "fmi2CancelStep: steps are never asynchronous (canRunAsynchronuously=\"false\")");
+}
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
+    INSTANCE(c);
+    REQUIRE("fmi2GetStatus", LEGAL_STATUS);
+    (void)s;
+    (void)value;
+    fmu_log(m, fmi2Discard, "logStatusDiscard", "fmi2GetStatus: no asynchronous step is pending");
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
+    INSTANCE(c);
+    REQUIRE("fmi2GetRealStatus", LEGAL_STATUS);
+    REQUIRE_ARG(value, "fmi2GetRealStatus", "value");
+    if (s != fmi2LastSuccessfulTime) {
+        fmu_log(m, fmi2Discard, "logStatusDiscard", "fmi2GetRealStatus: only fmi2LastSuccessfulTime is provided");
+        return fmi2Discard;
+    }
+    *value = m->time;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
+    INSTANCE(c);
+    REQUIRE("fmi2GetIntegerStatus", LEGAL_STATUS);
+    (void)s;
+    (void)value;
+    fmu_log(m, fmi2Discard, "logStatusDiscard", "fmi2GetIntegerStatus: no integer status is provided");
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
+    INSTANCE(c);
+    REQUIRE("fmi2GetBooleanStatus", LEGAL_STATUS);
+    REQUIRE_ARG(value, "fmi2GetBooleanStatus", "value");
+    if (s != fmi2Terminated) {
+        fmu_log(m, fmi2Discard, "logStatusDiscard", "fmi2GetBooleanStatus: only fmi2Terminated is provided");
+        return fmi2Discard;
+    }
+    *value = fmi2False; /* the models never ask to end the simulation */
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
+    INSTANCE(c);
+    REQUIRE("fmi2GetStringStatus", LEGAL_STATUS);
+    (void)s;
+    (void)value;
+    fmu_log(m, fmi2Discard, "logStatusDiscard", "fmi2GetStringStatus: no string status is provided");
+    return fmi2Discard;
+}
+
+/* ------------------------------------------------------------------ */
+/* Model Exchange entry points: exported because fmi2Functions.h       */
+/* declares them, refused because these FMUs are Co-Simulation only.   */
+
+static fmi2Status fmu_not_model_exchange(fmi2Component c, const char *call) {
+    INSTANCE(c);
+    if (!m) return fmi2Error;
+    return fmu_fail(m, "%s: this FMU supports Co-Simulation only, not Model Exchange", call);
+}
+
+fmi2Status fmi2EnterEventMode(fmi2Component c) { return fmu_not_model_exchange(c, "fmi2EnterEventMode"); }
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info) {
+    (void)info;
+    return fmu_not_model_exchange(c, "fmi2NewDiscreteStates");
+}
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
+    return fmu_not_model_exchange(c, "fmi2EnterContinuousTimeMode");
+}
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean no_set_prior, fmi2Boolean *enter_event,
+                                       fmi2Boolean *terminate) {
+    (void)no_set_prior; (void)enter_event; (void)terminate;
+    return fmu_not_model_exchange(c, "fmi2CompletedIntegratorStep");
+}
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real t) {
+    (void)t;
+    return fmu_not_model_exchange(c, "fmi2SetTime");
+}
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t n) {
+    (void)x; (void)n;
+    return fmu_not_model_exchange(c, "fmi2SetContinuousStates");
+}
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real dx[], size_t n) {
+    (void)dx; (void)n;
+    return fmu_not_model_exchange(c, "fmi2GetDerivatives");
+}
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real z[], size_t n) {
+    (void)z; (void)n;
+    return fmu_not_model_exchange(c, "fmi2GetEventIndicators");
+}
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t n) {
+    (void)x; (void)n;
+    return fmu_not_model_exchange(c, "fmi2GetContinuousStates");
+}
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x[], size_t n) {
+    (void)x; (void)n;
+    return fmu_not_model_exchange(c, "fmi2GetNominalsOfContinuousStates");
+}

@@ -1,0 +1,78 @@
+/*
+ * Part of the runtime (fmu_runtime.c): what the model computes outside the
+ * integrator's stages. Its inputs extrapolated inside a step, its outputs
+ * computed on demand (and refused when not finite), its initial values.
+ */
+
+/* ------------------------------------------------------------------ */
+/* Inputs, extrapolated inside a step from the derivatives the master  */
+/* set at the communication point (canInterpolateInputs).              */
+
+static double fmu_input(const FmuInstance *m, int slot, double t) {
+    const double *d = &m->input_derivatives[(size_t)slot * FMU_MAX_INPUT_DERIVATIVE_ORDER];
+    double dt = t - m->time;
+    return m->r[slot] + dt * (d[0] + 0.5 * dt * d[1]);
+}
+
+static void fmu_clear_input_derivatives(FmuInstance *m) {
+    memset(m->input_derivatives, 0,
+           m->model->n_real * FMU_MAX_INPUT_DERIVATIVE_ORDER * sizeof(double));
+}
+
+/* A computed Real (output, local, calculated parameter) that is NaN or
+   infinite is never handed out: the call that computed it fails instead.
+   Inline: it runs at every output update, and without the hint gcc stops
+   inlining it once the cold path of fmu_nonfinite_states calls it too. */
+static inline const FmuVariable *fmu_nonfinite_result(const FmuInstance *m) {
+    const FmuModel *md = m->model;
+    for (size_t k = 0; k < md->n_variables; k++) {
+        const FmuVariable *v = &md->variables[k];
+        if (v->type == FMU_REAL && v->causality != FMU_PARAMETER && v->causality != FMU_INPUT &&
+            !isfinite(m->r[v->slot]))
+            return v;
+    }
+    return NULL;
+}
+
+static fmi2Status fmu_update_outputs(FmuInstance *m, const char *call) {
+    fmi2Status status = fmi2OK;
+    if (m->outputs_stale && m->model->hooks->outputs) {
+        const FmuVariable *v;
+        status = m->model->hooks->outputs(m, m->time, m->x);
+        if (status > fmi2Warning) return fmu_hook_failed(m, call, "outputs", status);
+        if ((v = fmu_nonfinite_result(m)) != NULL) {
+            m->outputs_stale = 1;
+            return fmu_fail(m, "%s: variable '%s' = %g at t = %.17g is not a finite number; "
+                               "check the parameters and inputs", call, v->name, m->r[v->slot], m->time);
+        }
+    }
+    m->outputs_stale = 0;
+    return status;
+}
+
+/* The initial values from parameters and inputs: bounds checked, derived
+   data prepared, states started, outputs computed. Run when leaving
+   initialisation and whenever outputs are read during it, since the master
+   may read them to initialise the FMUs they feed. */
+static fmi2Status fmu_initial_values(FmuInstance *m, const char *call) {
+    fmi2Status status = fmu_check_bounds(m);
+    if (status > fmi2Warning) return status;
+    if (m->model->n_states && !(m->r[m->model->integrator_step_slot] > 0.0))
+        return fmu_fail(m, "variable 'integrator_step' = %g must be positive", m->r[m->model->integrator_step_slot]);
+    status = fmu_worst(status, fmu_prepare(m, call));
+    if (status > fmi2Warning) return status;
+    if (m->model->hooks->start) {
+        status = fmu_worst(status, m->model->hooks->start(m));
+        if (status > fmi2Warning) return fmu_hook_failed(m, call, "start", status);
+    }
+    m->outputs_stale = 1;
+    return fmu_worst(status, fmu_update_outputs(m, call));
+}
+
+/* Outputs are computed on demand, so values read during initialisation and
+   at communication points reflect the inputs set just before. */
+static fmi2Status fmu_before_get(FmuInstance *m, const char *call) {
+    if (m->state == FMU_INITIALIZATION_MODE && m->outputs_stale) return fmu_initial_values(m, call);
+    if (m->state == FMU_STEP_COMPLETE) return fmu_update_outputs(m, call);
+    return fmi2OK;
+}

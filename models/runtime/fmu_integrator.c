@@ -1,0 +1,116 @@
+/*
+ * Part of the runtime (fmu_runtime.c): one communication step. Classical RK4
+ * with a fixed internal step that divides the communication step, time kept
+ * as t = tc + k*h/n (never accumulated), and the checks after the step that
+ * stop a diverging response.
+ */
+
+static void fmu_rk4(FmuInstance *m, double t, double h) {
+    size_t n = m->model->n_states;
+    double *k1 = m->work, *k2 = k1 + n, *k3 = k2 + n, *k4 = k3 + n, *xs = k4 + n;
+    double *x = m->x;
+    m->model->hooks->derivatives(m, t, x, k1);
+    for (size_t j = 0; j < n; j++) xs[j] = x[j] + 0.5 * h * k1[j];
+    m->model->hooks->derivatives(m, t + 0.5 * h, xs, k2);
+    for (size_t j = 0; j < n; j++) xs[j] = x[j] + 0.5 * h * k2[j];
+    m->model->hooks->derivatives(m, t + 0.5 * h, xs, k3);
+    for (size_t j = 0; j < n; j++) xs[j] = x[j] + h * k3[j];
+    m->model->hooks->derivatives(m, t + h, xs, k4);
+    for (size_t j = 0; j < n; j++) x[j] += h / 6.0 * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j]);
+}
+
+static int fmu_states_finite(const FmuInstance *m) {
+    for (size_t j = 0; j < m->model->n_states; j++)
+        if (!isfinite(m->x[j])) return 0;
+    return 1;
+}
+
+/* The states overflowed inside the step: name an output they reach (the
+   outputs hook is NaN-safe, as the derivatives it shares code with must be),
+   so that the importer learns which variable, not only that one did. */
+static fmi2Status fmu_nonfinite_states(FmuInstance *m, double tc, double h) {
+    const FmuVariable *v = NULL;
+    if (m->model->hooks->outputs && m->model->hooks->outputs(m, tc + h, m->x) <= fmi2Warning)
+        v = fmu_nonfinite_result(m);
+    m->outputs_stale = 1;
+    if (!v)
+        return fmu_fail(m, "fmi2DoStep: the states became non-finite in the step from t = %.17g; "
+                           "reduce integrator_step or check the parameters", tc);
+    return fmu_fail(m, "fmi2DoStep: the states became non-finite in the step from t = %.17g ('%s' = %g at "
+                       "t = %.9g s); reduce integrator_step or check the parameters", tc, v->name, m->r[v->slot],
+                    tc + h);
+}
+
+/* A diverging response (an unstable closed loop, an integrator step too long
+   for the stiffness) stays finite for a long time and would hand out huge,
+   wrong values that look like a result. The check lives here, not in a
+   master, so every importer gets fmi2Error and a log line; it runs once per
+   communication step on the few outputs the table bounds (`limit`), which
+   costs a compare each, where a check per RK4 stage would cost four. */
+static fmi2Status fmu_check_limits(FmuInstance *m) {
+    const FmuModel *md = m->model;
+    for (size_t k = 0; k < md->n_limits; k++) {
+        const FmuVariable *v = &md->variables[md->limits[k].variable];
+        const FmuVariable *p = &md->variables[md->limits[k].parameter];
+        if (fabs(m->r[v->slot]) > m->r[p->slot])
+            return fmu_fail(m, "fmi2DoStep: '%s' = %.6g at t = %.9g s is beyond %s = %g: the response "
+                               "diverges (an unstable closed loop, or integrator_step too long for the parameters; "
+                               "raise %s if such a value is physical)",
+                            v->name, m->r[v->slot], m->time, p->name, m->r[p->slot], p->name);
+    }
+    return fmi2OK;
+}
+
+/* Two times name the same communication point when they differ by rounding. */
+static int fmu_same_time(double a, double b) {
+    return fabs(a - b) <= 1e-9 * fmax(1.0, fmax(fabs(a), fabs(b)));
+}
+
+/* A bound on the internal steps of one communication step: beyond it the
+   step size is a mistake, and its count would overflow. */
+#define FMU_MAX_SUBSTEPS 1000000000.0
+
+static fmi2Status fmu_do_step(FmuInstance *m, double tc, double h) {
+    const FmuModel *md = m->model;
+    fmi2Status status = fmi2OK;
+    size_t substeps = 1;
+    if (!(h > 0.0) || !isfinite(h))
+        return fmu_fail(m, "fmi2DoStep: communicationStepSize = %g must be a positive finite number", h);
+    if (!isfinite(tc) || !isfinite(tc + h))
+        return fmu_fail(m, "fmi2DoStep: currentCommunicationPoint = %g with communicationStepSize = %g "
+                           "does not give a finite time", tc, h);
+    if (!fmu_same_time(tc, m->time))
+        return fmu_fail(m, "fmi2DoStep: currentCommunicationPoint = %.17g does not match the FMU time %.17g",
+                        tc, m->time);
+    if (m->stop_time_defined && tc + h > m->stop_time && !fmu_same_time(tc + h, m->stop_time))
+        return fmu_fail(m, "fmi2DoStep: a step to t = %.17g passes the stopTime %.17g set in fmi2SetupExperiment",
+                        tc + h, m->stop_time);
+    if (md->n_states) {
+        double step = m->r[md->integrator_step_slot];
+        double ratio = h / step, n;
+        if (!(step > 0.0) || !isfinite(step))
+            return fmu_fail(m, "fmi2DoStep: integrator_step = %g must be a positive finite number", step);
+        n = ceil(ratio - 1e-9 * ratio);
+        if (!(n <= FMU_MAX_SUBSTEPS))
+            return fmu_fail(m, "fmi2DoStep: communicationStepSize = %g needs %.3g internal steps of "
+                               "integrator_step = %g, more than %.0f", h, n, step, (double)FMU_MAX_SUBSTEPS);
+        substeps = n < 1.0 ? 1 : (size_t)n;
+    }
+    m->time = tc;
+    for (size_t k = 0; k < substeps; k++) {
+        double t = tc + h * (double)k / (double)substeps;
+        double t_next = tc + h * (double)(k + 1) / (double)substeps;
+        if (md->hooks->before_substep) {
+            status = fmu_worst(status, md->hooks->before_substep(m, t, m->x));
+            if (status > fmi2Warning) return fmu_hook_failed(m, "fmi2DoStep", "before_substep", status);
+        }
+        if (md->n_states) fmu_rk4(m, t, t_next - t);
+    }
+    if (!fmu_states_finite(m)) return fmu_nonfinite_states(m, tc, h);
+    m->time = tc + h;
+    fmu_clear_input_derivatives(m);
+    m->outputs_stale = 1;
+    status = fmu_worst(status, fmu_update_outputs(m, "fmi2DoStep"));
+    if (status > fmi2Warning) return status;
+    return fmu_worst(status, fmu_check_limits(m));
+}

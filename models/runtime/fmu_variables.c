@@ -1,0 +1,140 @@
+/*
+ * Part of the runtime (fmu_runtime.c): the model's variables in an instance.
+ * Lookup by value reference and type, start values, who may set what, the
+ * declared bounds, and the copy of one value in or out of an instance.
+ */
+
+static const FmuVariable *fmu_variable(FmuInstance *m, fmi2ValueReference vr, FmuType type, const char *call) {
+    const FmuModel *md = m->model;
+    if (vr < md->n_vr && md->vr_index[vr] >= 0) {
+        const FmuVariable *v = &md->variables[md->vr_index[vr]];
+        if (v->type == type) return v;
+    }
+    fmu_fail(m, "%s: value reference %u is not a variable of this type", call, (unsigned)vr);
+    return NULL;
+}
+
+static void fmu_apply_start_values(FmuInstance *m) {
+    const FmuModel *md = m->model;
+    for (size_t k = 0; k < md->n_variables; k++) {
+        const FmuVariable *v = &md->variables[k];
+        switch (v->type) {
+        case FMU_REAL: m->r[v->slot] = v->start; break;
+        case FMU_INTEGER: m->i[v->slot] = (int)v->start; break;
+        case FMU_BOOLEAN: m->b[v->slot] = v->start != 0.0; break;
+        case FMU_STRING:
+            fmu_free(m, m->s[v->slot]);
+            m->s[v->slot] = fmu_strdup(m, v->start_string ? v->start_string : "");
+            break;
+        }
+    }
+}
+
+/* A value may be set when the variable is a parameter or an input, and after
+   initialisation only when it is an input or a tunable parameter. */
+static int fmu_settable(FmuInstance *m, const FmuVariable *v, const char *call) {
+    int initialised = m->state == FMU_STEP_COMPLETE;
+    if (v->causality == FMU_INPUT) return 1;
+    if (v->causality == FMU_PARAMETER && v->variability != FMU_CONSTANT &&
+        (!initialised || v->variability == FMU_TUNABLE))
+        return 1;
+    fmu_fail(m, "%s: variable '%s' cannot be set %s", call, v->name,
+             initialised ? "after initialisation" : "(it is not a parameter or an input)");
+    return 0;
+}
+
+/* After initialisation nothing checks a tunable parameter again: check it
+   when it is set. */
+static int fmu_tunable_ok(FmuInstance *m, const FmuVariable *v, double value, const char *call) {
+    if (m->state != FMU_STEP_COMPLETE || v->causality != FMU_PARAMETER) return 1;
+    if (!isfinite(value) || (v->has_min && value < v->min) || (v->has_max && value > v->max) ||
+        (v->slot == m->model->integrator_step_slot && v->type == FMU_REAL && !(value > 0.0))) {
+        fmu_fail(m, "%s: tunable parameter '%s' = %.17g is not finite or outside [%.17g, %.17g]", call, v->name, value,
+                 v->has_min ? v->min : -HUGE_VAL, v->has_max ? v->max : HUGE_VAL);
+        return 0;
+    }
+    return 1;
+}
+
+static double fmu_value_as_double(const FmuInstance *m, const FmuVariable *v) {
+    switch (v->type) {
+    case FMU_REAL: return m->r[v->slot];
+    case FMU_INTEGER: return m->i[v->slot];
+    case FMU_BOOLEAN: return m->b[v->slot];
+    default: return 0.0;
+    }
+}
+
+/* Parameters and inputs against their declared bounds: at initialisation,
+   out of range, NaN or Inf is refused with the variable, value and bound. */
+static fmi2Status fmu_check_bounds(FmuInstance *m) {
+    const FmuModel *md = m->model;
+    for (size_t k = 0; k < md->n_variables; k++) {
+        const FmuVariable *v = &md->variables[k];
+        double value;
+        if (v->type == FMU_STRING || (v->causality != FMU_PARAMETER && v->causality != FMU_INPUT)) continue;
+        value = fmu_value_as_double(m, v);
+        if (!isfinite(value))
+            return fmu_fail(m, "variable '%s' = %g is not a finite number", v->name, value);
+        if (v->has_min && value < v->min)
+            return fmu_fail(m, "variable '%s' = %.17g is below its minimum %.17g", v->name, value, v->min);
+        if (v->has_max && value > v->max)
+            return fmu_fail(m, "variable '%s' = %.17g is above its maximum %.17g", v->name, value, v->max);
+    }
+    return fmi2OK;
+}
+
+/* ------------------------------------------------------------------ */
+/* Values in and out, written once for the four basic types: the       */
+/* caller's array holds fmi2Real, fmi2Integer, fmi2Boolean or          */
+/* fmi2String, as the variable's type says.                            */
+
+/* values[k] = the variable's value. */
+static void fmu_copy_out(const FmuInstance *m, const FmuVariable *v, void *values, size_t k) {
+    switch (v->type) {
+    case FMU_REAL: ((fmi2Real *)values)[k] = m->r[v->slot]; break;
+    case FMU_INTEGER: ((fmi2Integer *)values)[k] = m->i[v->slot]; break;
+    case FMU_BOOLEAN: ((fmi2Boolean *)values)[k] = m->b[v->slot] ? fmi2True : fmi2False; break;
+    case FMU_STRING: /* NULL only after an allocation failed */
+        ((fmi2String *)values)[k] = m->s[v->slot] ? m->s[v->slot] : "";
+        break;
+    }
+}
+
+/* The variable's value = values[k], after the checks its type needs; 0 when
+   refused (the instance has then failed, with a log line). */
+static int fmu_copy_in(FmuInstance *m, const FmuVariable *v, const void *values, size_t k, const char *call) {
+    switch (v->type) {
+    case FMU_REAL: {
+        fmi2Real value = ((const fmi2Real *)values)[k];
+        if (v->causality == FMU_INPUT && !isfinite(value)) {
+            fmu_fail(m, "%s: input '%s' = %g is not a finite number", call, v->name, value);
+            return 0;
+        }
+        if (!fmu_tunable_ok(m, v, value, call)) return 0;
+        m->r[v->slot] = value;
+        return 1;
+    }
+    case FMU_INTEGER: {
+        fmi2Integer value = ((const fmi2Integer *)values)[k];
+        if (!fmu_tunable_ok(m, v, value, call)) return 0;
+        m->i[v->slot] = value;
+        return 1;
+    }
+    case FMU_BOOLEAN:
+        m->b[v->slot] = ((const fmi2Boolean *)values)[k] != fmi2False;
+        return 1;
+    case FMU_STRING: {
+        const char *text = ((const fmi2String *)values)[k];
+        char *copy = fmu_strdup(m, text ? text : "");
+        if (!copy) {
+            fmu_fail(m, "%s: out of memory", call);
+            return 0;
+        }
+        fmu_free(m, m->s[v->slot]);
+        m->s[v->slot] = copy;
+        return 1;
+    }
+    }
+    return 0;
+}
