@@ -318,55 +318,55 @@ fmi2Status fmi2CancelStep(fmi2Component c) {
     return fmu_fail(m, "fmi2CancelStep: steps are never asynchronous (canRunAsynchronuously=\"false\")");
 }
 
-fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
+/* The status queries: nothing runs asynchronously, so only the last
+   successful time and "not terminated" have an answer; any other is
+   discarded with a log line saying why. */
+static fmi2Status fmu_discard(FmuInstance *m, const char *call, const char *why) {
+    fmu_log(m, fmi2Discard, "logStatusDiscard", "%s: %s", call, why);
+    return fmi2Discard;
+}
+
+static fmi2Status fmu_no_status(fmi2Component c, const char *call, const char *why) {
     INSTANCE(c);
-    REQUIRE("fmi2GetStatus", LEGAL_STATUS);
+    REQUIRE(call, LEGAL_STATUS);
+    return fmu_discard(m, call, why);
+}
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
     (void)s;
     (void)value;
-    fmu_log(m, fmi2Discard, "logStatusDiscard", "fmi2GetStatus: no asynchronous step is pending");
-    return fmi2Discard;
+    return fmu_no_status(c, "fmi2GetStatus", "no asynchronous step is pending");
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
     INSTANCE(c);
     REQUIRE("fmi2GetRealStatus", LEGAL_STATUS);
     REQUIRE_ARG(value, "fmi2GetRealStatus", "value");
-    if (s != fmi2LastSuccessfulTime) {
-        fmu_log(m, fmi2Discard, "logStatusDiscard", "fmi2GetRealStatus: only fmi2LastSuccessfulTime is provided");
-        return fmi2Discard;
-    }
+    if (s != fmi2LastSuccessfulTime)
+        return fmu_discard(m, "fmi2GetRealStatus", "only fmi2LastSuccessfulTime is provided");
     *value = m->time;
     return fmi2OK;
 }
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
-    INSTANCE(c);
-    REQUIRE("fmi2GetIntegerStatus", LEGAL_STATUS);
     (void)s;
     (void)value;
-    fmu_log(m, fmi2Discard, "logStatusDiscard", "fmi2GetIntegerStatus: no integer status is provided");
-    return fmi2Discard;
+    return fmu_no_status(c, "fmi2GetIntegerStatus", "no integer status is provided");
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
     INSTANCE(c);
     REQUIRE("fmi2GetBooleanStatus", LEGAL_STATUS);
     REQUIRE_ARG(value, "fmi2GetBooleanStatus", "value");
-    if (s != fmi2Terminated) {
-        fmu_log(m, fmi2Discard, "logStatusDiscard", "fmi2GetBooleanStatus: only fmi2Terminated is provided");
-        return fmi2Discard;
-    }
+    if (s != fmi2Terminated) return fmu_discard(m, "fmi2GetBooleanStatus", "only fmi2Terminated is provided");
     *value = fmi2False; /* the models never ask to end the simulation */
     return fmi2OK;
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
-    INSTANCE(c);
-    REQUIRE("fmi2GetStringStatus", LEGAL_STATUS);
     (void)s;
     (void)value;
-    fmu_log(m, fmi2Discard, "logStatusDiscard", "fmi2GetStringStatus: no string status is provided");
-    return fmi2Discard;
+    return fmu_no_status(c, "fmi2GetStringStatus", "no string status is provided");
 }
 
 /* ------------------------------------------------------------------ */
