@@ -15,30 +15,23 @@
 Exit status: 0 done, 1 an FMU failed (SimulationError) or a design has no
 stabilising optimum (NoSolutionError), 2 a user mistake (ConfigError or bad
 arguments). Errors are one line on stderr, no traceback.
+
+This module parses arguments, calls the layer that does the work and prints what
+it returns. Each command imports its modules inside its function, deliberately:
+`--help`, an argument error and `import orchestrator.cli` then load no numpy,
+scipy, pandas, fmpy or matplotlib (tests/test_layers.py checks it).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 from pathlib import Path
 
+from orchestrator.control.laws import DESIGN_ROADS
 from orchestrator.errors import ConfigError, NoSolutionError, SimulationError
-
-#: The road model each law can be designed on; the first is the default.
-#: Thompson's law (and the sub-optimal one built from its gains) is the Riccati
-#: law for integrated white noise; the five-gain law needs the absolute road
-#: height, which is bounded only for filtered white noise.
-DESIGN_ROADS = {
-    "limited": ("filtered", "integrated"),
-    "thompson": ("integrated",),
-    "suboptimal": ("integrated",),
-    "full": ("filtered",),
-}
-_KILO = 1e3  # SI (kg, N/m) -> thesis units (t, kN/m)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -206,75 +199,30 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _identify_road(args) -> None:
-    from orchestrator.identify import fit as identify, report as identify_report, measurements
+    from orchestrator.identify import report, road
 
-    if (args.measurements is None) == (args.rms is None):
-        raise ConfigError("identify-road: give either MEASUREMENTS.csv (with --speed) or --rms VALUES.toml")
-    if not 0 < args.confidence < 1:
-        raise ConfigError(f"--confidence {args.confidence:g}: a level between 0 and 1 is required")
-    fit = identify.parse_fit(args.fit)
-    arm = None if args.arm_position is None else identify.check_arm_position(args.arm_position)
-    n_co = None if args.n_co is None else identify.check_n_co(args.n_co)
-    p = None if args.p is None else identify.check_p(args.p)
-    if args.rms is not None:
-        for option, value in (("--speed", args.speed), ("--band", args.band), ("--signals", args.signals)):
-            if value is not None:
-                raise ConfigError(f"{option}: not used with --rms (the file gives each road's speed, the band "
-                                  "of its values and which values there are)")
-        data = identify.read_rms(args.rms, args.vehicle, arm, n_co)
-        result = identify.fit_rms(data, fit, p=3.0 if p is None else p, confidence=args.confidence)
-        out = args.out or Path("results") / f"identify-{args.rms.stem}"
-        files = identify_report.write_rms_results(result, out)
-        for road in result.roads:
-            e = road.estimates
-            print(f"road {road.road.name}: G = {e['G'].value:.3g} ({e['G'].lo:.3g} - {e['G'].hi:.3g}), "
-                  f"p = {e['p'].value:.3f} " + (f"({e['p'].lo:.3f} - {e['p'].hi:.3f})" if e['p'].fitted else "(fixed)")
-                  + f", residual {road.residual:.3f}"
-                  + (f"; thesis G = {road.road.thesis['G']:g}, p = {road.road.thesis['p']:g}, residual "
-                     f"{road.thesis_residual:.3f}" if road.thesis_residual is not None else ""))
-        text = identify_report.rms_scenario(result) if args.write_scenario else None
-    else:
-        if args.speed is None:
-            raise ConfigError("--speed: missing; the run's speed in m/s is required with MEASUREMENTS.csv")
-        speed = identify.check_speed(args.speed)
-        vehicle = identify.parse_vehicle(args.vehicle)
-        band = identify.PSD_BAND if args.band is None else tuple(args.band)
-        signals = tuple(measurements.SIGNALS)
-        if args.signals is not None:
-            signals = tuple(s.strip() for s in args.signals.split(",") if s.strip())
-            bad = [s for s in signals if s not in measurements.SIGNALS]
-            if bad or not signals or len(set(signals)) != len(signals):
-                raise ConfigError(f"--signals {args.signals}: one or more of {', '.join(measurements.SIGNALS)}, "
-                                  "each once, is required")
-        m = measurements.read_csv(args.measurements, signals)
-        result = identify.fit_psd(m, speed, vehicle, band, fit, identify.ARM_POSITION if arm is None else arm,
-                                  identify.N_CO if n_co is None else n_co, 2.5 if p is None else p,
-                                  args.confidence)
-        out = args.out or Path("results") / f"identify-{args.measurements.stem}"
-        files = identify_report.write_psd_results(result, out)
-        e = result.estimates
-        print(f"G = {e['G'].value:.4g} ({e['G'].lo:.4g} - {e['G'].hi:.4g}), p = {e['p'].value:.4f} "
-              + (f"({e['p'].lo:.4f} - {e['p'].hi:.4f})" if e['p'].fitted else "(fixed)")
-              + f", residual {result.residual:.4f}"
-              + "".join(f", {n} = {e[n].value:.4g} ({e[n].lo:.4g} - {e[n].hi:.4g}) {e[n].unit}"
-                        for n in fit if n not in ("G", "p")))
-        text = identify_report.psd_scenario(result) if args.write_scenario else None
-    print(f"wrote {out}/: {', '.join(files)}", file=sys.stderr)
-    if text is not None:
-        print(f"wrote {identify_report.write_scenario(args.write_scenario, text)}", file=sys.stderr)
+    found = road.identify_road(args.measurements, args.rms, speed=args.speed, vehicle=args.vehicle, band=args.band,
+                               signals=args.signals, fit=args.fit, p=args.p, arm_position=args.arm_position,
+                               n_co=args.n_co, confidence=args.confidence, out=args.out,
+                               scenario=args.write_scenario is not None)
+    for line in found.summary:
+        print(line)
+    print(f"wrote {found.out}/: {', '.join(found.files)}", file=sys.stderr)
+    if found.scenario is not None:
+        print(f"wrote {report.write_scenario(args.write_scenario, found.scenario)}", file=sys.stderr)
 
 
 def _export_ssp(args) -> None:
-    from orchestrator.ssp import archive as ssp
-    out = ssp.export_command(args.scenario, args.out, system_name=args.system, seed=args.seed,
-                             overrides=args.overrides)
+    from orchestrator.ssp.export import export_scenario
+
+    out = export_scenario(args.scenario, args.out, system_name=args.system, seed=args.seed, overrides=args.overrides)
     print(f"wrote {out}", file=sys.stderr)
 
 
 def _run_ssp(args) -> None:
-    from orchestrator.ssp import archive as ssp
-    out = ssp.run_ssp_command(args.ssp, args.out, stop_time=args.stop_time, step=args.step, mode=args.mode,
-                              record=args.record)
+    from orchestrator.ssp.run import run_ssp
+
+    out = run_ssp(args.ssp, args.out, stop_time=args.stop_time, step=args.step, mode=args.mode, record=args.record)
     print(f"wrote {out}", file=sys.stderr)
 
 
@@ -318,171 +266,44 @@ def _fig92(args) -> None:
 
 
 def _design(args) -> None:
-    from orchestrator.control import models
-    from orchestrator.control.design import limited_state, lqr_full_state, performance_index
+    from orchestrator.control.requests import QuarterCarRequest
 
-    _check_design_options(args)
-    road = args.road or DESIGN_ROADS[args.law][0]
-    vehicle = {"mb": models.MB if args.mb is None else args.mb / _KILO,
-               "mw": models.MW if args.mw is None else args.mw / _KILO,
-               "kt": models.KT if args.kt is None else args.kt / _KILO}
-    model = models.active_quarter_car(**vehicle, road=road, V=args.V, alpha=args.alpha)
-    try:
-        if args.law == "limited":
-            result = limited_state(model, "limited", args.q1, args.q2, args.rho)
-        else:
-            result = lqr_full_state(model, args.q1, args.q2, args.rho)
-    except (ValueError, ArithmeticError) as exc:  # no stabilising start, or no Riccati solution
-        raise ConfigError(f"--law {args.law} --q1 {args.q1:g} --q2 {args.q2:g} --rho {args.rho:g}: "
-                          f"no design ({exc})") from None
-    J, grad_norm = result.J, result.grad_norm
-    if args.law == "suboptimal":
-        # Thompson's gains applied as (4.26): its own index, on x1 - x2, x3, x4 with gains -K2, K3, K4.
-        _, k2, k3, k4 = result.gains
-        J, grad = performance_index(model, [-k2, k3, k4], "limited", args.q1, args.q2, args.rho)
-        grad_norm = float(math.hypot(*grad)) if math.isfinite(J) else math.nan
-    where = f"--law {args.law} --q1 {args.q1:g} --q2 {args.q2:g} --rho {args.rho:g} --road {road}"
-    if not result.converged:
-        raise NoSolutionError(f"{where}: {result.failure}; no gains written")
-    if not math.isfinite(J) or max(e.real for e in result.eigenvalues) >= 0:
-        raise NoSolutionError(f"{where}: the closed loop is unstable; no gains written")
-    gains = dict(zip(models.LAWS[args.law], map(float, result.gains)))
-    state_feedback = models.to_state_feedback(args.law, result.gains)
-    text = json.dumps({
-        "law": args.law, "q1": args.q1, "q2": args.q2, "rho": args.rho, "V": args.V, "road": road,
-        "alpha": args.alpha, "vehicle": _si(vehicle),
-        "gains": gains, "J": J, "grad_norm": grad_norm, "converged": result.converged,
-        "iterations": result.iterations, "state_feedback": state_feedback,
-    }, indent=2)
-    if args.into is not None:  # first, so that a failed write prints no design as if all went well
-        _write_into(args, vehicle, state_feedback)
-    print(text)
+    _check_into(args)
+    _design_law(args, QuarterCarRequest(law=args.law, q1=args.q1, q2=args.q2, rho=args.rho, V=args.V, road=args.road,
+                                        alpha=args.alpha, mb=args.mb, mw=args.mw, kt=args.kt))
 
 
 def _design_half_car(args) -> None:
-    from orchestrator.analysis import half_car
-    from orchestrator.study import preview
-    from orchestrator.control import half_car as design
+    from orchestrator.control.requests import HalfCarRequest
 
+    _check_into(args)
+    _design_law(args, HalfCarRequest(q_tyre=args.q_tyre, q_suspension=args.q_suspension, car=args.car,
+                                     road=args.road, pade=args.pade, q_body=args.q_body, rho=args.rho, V=args.V,
+                                     alpha=args.alpha, hold_front_on_rear=args.hold_front_on_rear,
+                                     minus_spring=args.minus_spring))
+
+
+def _check_into(args) -> None:
     if (args.into is None) != (args.system is None):
         raise ConfigError("--into and --system: give both (the scenario file and the system whose controller "
                           "gets the gains) or neither")
-    for option, value, least in (("--q-tyre", args.q_tyre, 0), ("--q-suspension", args.q_suspension, 0),
-                                 ("--rho", args.rho, 0), ("--V", args.V, 0), ("--alpha", args.alpha, 0)):
-        if not (math.isfinite(value) and value > least):
-            raise ConfigError(f"{option} {value:g}: a finite number > 0 is required")
-    if not (math.isfinite(args.q_body) and args.q_body >= 0):
-        raise ConfigError(f"--q-body {args.q_body:g}: a finite number >= 0 is required")
-    if args.q_body and args.car != "semi_active":
-        raise ConfigError(f"--q-body {args.q_body:g}: body acceleration is an output of the semi-active design "
-                          "model only (--car semi_active)")
-    if args.into is not None:  # a scenario or system that cannot take the law is said before designing
-        _controlled_system(args, "HalfCarLimitedState")
-    if args.minus_spring and args.car != "active":
-        raise ConfigError("--minus-spring: subtracts the springs from an active law (--car active); a semi-active "
-                          "design already has them")
-    try:
-        kind, order = preview.parse_approximation(args.pade)
-    except ValueError as exc:
-        raise ConfigError(f"--pade {args.pade}: {exc}") from None
-    model = design.design_model(args.car, args.road, V=args.V, alpha=args.alpha, order=order, approximation=kind)
-    weights = dict(q_tyre=args.q_tyre, q_suspension=args.q_suspension, q_body=args.q_body, rho=args.rho)
-    held = design.FRONT_ON_REAR if args.hold_front_on_rear else None
-    where = (f"--car {args.car} --road {args.road}{f' --pade {args.pade}' if args.road == 'pade' else ''} "
-             f"--q-tyre {args.q_tyre:g} --q-suspension {args.q_suspension:g}")
-    try:
-        if args.road == "exact":
-            result = design.exact_delay_design(model, held=design.FRONT_ON_REAR & bool(held is not None),
-                                               **weights)
-        else:
-            result = design.limited_state(model, held=held, **weights)
-    except (ValueError, ArithmeticError) as exc:
-        raise ConfigError(f"{where}: no design ({exc})") from None
-    if not result.converged:
-        hint = ("; eq 7.49 holds the front law's gains on rear measurements at zero (--hold-front-on-rear)"
-                if args.road != "uncorrelated" and held is None else "")
-        raise NoSolutionError(f"{where}: {result.failure}; no gains written{hint}")
-    exact = design.design_model(args.car, "exact", V=args.V, alpha=args.alpha)
-    J_exact = design.exact_delay_index(exact, result.K, q=design.weights(exact, args.q_tyre, args.q_suspension,
-                                                                         args.q_body), rho=args.rho).J
-    K = half_car.active_minus_spring(result.K) if args.minus_spring else result.K
-    parameters = half_car.controller_parameters(K)
-    text = json.dumps({
-        "car": args.car, "road": args.road, "pade": args.pade if args.road == "pade" else None,
-        "q_tyre": args.q_tyre, "q_suspension": args.q_suspension, "q_body": args.q_body, "rho": args.rho,
-        "V": args.V, "alpha": args.alpha, "hold_front_on_rear": args.hold_front_on_rear,
-        "minus_spring": args.minus_spring, "K": K.tolist(), "J": result.J, "grad_norm": result.grad_norm,
-        "converged": result.converged, "iterations": result.iterations, "J_exact": J_exact,
-        "controller_parameters": parameters,
-    }, indent=2)
-    if args.into is not None:  # first, so that a failed write prints no design as if all went well
-        _write_controller(args, parameters)
-    print(text)
 
 
-def _check_design_options(args) -> None:
-    if (args.into is None) != (args.system is None):
-        raise ConfigError("--into and --system: give both (the scenario file and the system whose controller "
-                          "gets the gains) or neither")
-    positive = {"--q1": args.q1, "--q2": args.q2, "--rho": args.rho, "--V": args.V, "--alpha": args.alpha,
-                "--mb": args.mb, "--mw": args.mw, "--kt": args.kt}
-    for option, value in positive.items():
-        if value is not None and not (math.isfinite(value) and value > 0):
-            raise ConfigError(f"{option} {value:g}: a finite number > 0 is required")
-    if args.road is not None and args.road not in DESIGN_ROADS[args.law]:
-        raise ConfigError(f"--road {args.road}: the {args.law} law is designed on "
-                          f"{' or '.join(DESIGN_ROADS[args.law])} white noise"
-                          + (" (on a filtered road the full-state law is --law full)"
-                             if args.law in ("thompson", "suboptimal") else
-                             " (the integrated road's absolute height is unbounded)"))
+def _design_law(args, request) -> None:
+    """Design the request's law, write it --into the scenario if asked, print it as JSON."""
+    from orchestrator.study import edit
 
-
-def _si(vehicle: dict) -> dict:
-    """The design model's car in SI (kg, N/m), to 12 digits so Table 3.1's 45.4 kg does not show as 45.400000000000006."""
-    return {name: float(f"{vehicle[key] * _KILO:.12g}") for name, key in (("Mb", "mb"), ("Mw", "mw"), ("Kt", "kt"))}
-
-
-def _write_into(args, vehicle: dict, parameters: dict) -> None:
-    """Put the chapter-4 law into the scenario's system (see _write_controller)."""
-    loaded, spec = _controlled_system(args, "StateFeedback")
-    # A car other than the design's is allowed (robustness studies) but said.
-    design = {**_si(vehicle), "Ks": 0.0, "Cs": 0.0, "Ct": 0.0, "T_actuator": 0.0}
-    differ = [f"{k} = {spec.vehicle_values[k]:g} (design {v:g})" for k, v in design.items()
-              if k in spec.vehicle_values and not math.isclose(spec.vehicle_values[k], v, rel_tol=1e-9)]
-    if differ:
-        print(f"warning: {args.into}: system {args.system}'s car differs from the design model: "
-              f"{', '.join(differ)}", file=sys.stderr)
-    _write_controller(args, parameters)
-
-
-def _controlled_system(args, controller: str):
-    """The scenario --into (which must load as it is) and its system --system, whose controller must be `controller`."""
-    from orchestrator.study import scenario
-
-    loaded = scenario.load(args.into)
-    spec = next((s for s in loaded.systems if s.name == args.system), None)
-    if spec is None:
-        names = [s.name for s in loaded.systems]
-        raise ConfigError(f"--system {args.system}: no such system in {args.into}; systems: {', '.join(names)}")
-    if spec.controller != controller:
-        raise ConfigError(f"--system {args.system}: its controller is {spec.controller or 'none'} in {args.into}; "
-                          f"the gains are {controller} parameters (controller = \"{controller}\")")
-    return loaded, spec
-
-
-def _write_controller(args, parameters: dict) -> None:
-    """Write the parameters into the system's controller_parameters line and check the
-    scenario loads as edited (else undo the edit)."""
-    from orchestrator.study import scenario, edit as scenario_edit
-
-    before = args.into.read_bytes()
-    scenario_edit.write_controller_parameters(args.into, args.system, parameters)
-    try:
-        scenario.load(args.into)
-    except ConfigError as exc:
-        args.into.write_bytes(before)
-        raise ConfigError(f"{exc} (the edit is undone)") from None
-    print(f"wrote the law into {args.into}, system {args.system}: controller_parameters", file=sys.stderr)
+    # a scenario or system that cannot take the law is said before designing
+    system = None if args.into is None else edit.controlled_system(args.into, args.system, request.controller)
+    law = request.design()
+    if system is not None:  # first, so that a failed write prints no design as if all went well
+        differ = edit.car_differences(system, law.car)
+        if differ:
+            print(f"warning: {args.into}: system {args.system}'s car differs from the design model: "
+                  f"{', '.join(differ)}", file=sys.stderr)
+        edit.write_law(args.into, args.system, law.parameters)
+        print(f"wrote the law into {args.into}, system {args.system}: controller_parameters", file=sys.stderr)
+    print(json.dumps(law.summary, indent=2))
 
 
 def main(argv=None) -> int:

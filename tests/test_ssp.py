@@ -1,4 +1,4 @@
-"""SSP 1.0 export and import (orchestrator.ssp.archive): archives valid against the
+"""SSP 1.0 export and import (orchestrator.ssp: export, load, run): archives valid against the
 XSDs fmpy ships, a round trip scenario -> SSP -> orchestrator with identical
 results, and a one-line refusal of every malformed or unsupported SSP."""
 
@@ -14,11 +14,13 @@ import pytest
 from lxml import etree
 
 from orchestrator.study import scenario
-from orchestrator.ssp import archive as ssp
+from orchestrator.ssp import load as ssp_load
 from orchestrator.errors import ConfigError
 from orchestrator.fmi.master import simulate
-from orchestrator.ssp.archive import (SSD_NAME, Experiment, default_experiment, export_command, export_ssp,
-                              load_ssp, real_outputs, run_ssp_command, validate)
+from orchestrator.ssp.export import export_scenario, export_ssp
+from orchestrator.ssp.load import default_experiment, load_ssp
+from orchestrator.ssp.run import real_outputs, run_ssp
+from orchestrator.ssp.schema import SSD_NAME, Experiment, validate
 from orchestrator.fmi.system import Connection, System
 
 from conftest import ROOT, fmu_path
@@ -32,7 +34,7 @@ STOP, STEP = 0.5, 0.001
 def private_cache(tmp_path_factory, monkeypatch):
     """Unpack archives into a folder of the test session's, not the user's cache."""
     folder = tmp_path_factory.getbasetemp() / "ssp-cache"
-    monkeypatch.setattr(ssp, "cache_dir", lambda: folder)
+    monkeypatch.setattr(ssp_load, "cache_dir", lambda: folder)
 
 
 @pytest.fixture(scope="module")
@@ -135,7 +137,7 @@ def test_export_replaces_an_archive_whole(cond_b, tmp_path):
 def test_round_trip_scenario_ssp_orchestrator_gives_identical_results(path, name, tmp_path):
     spec = next(s for s in scenario.load(path).systems if s.name == name)
     system = spec.build(seed=4)
-    archive = export_command(path, tmp_path / f"{name}.ssp", system_name=name, seed=4)
+    archive = export_scenario(path, tmp_path / f"{name}.ssp", system_name=name, seed=4)
     loaded = load_ssp(archive)
     assert [(c.name, c.parameters) for c in loaded.components] == [(c.name, c.parameters) for c in system.components]
     assert loaded.connections == system.connections
@@ -146,13 +148,13 @@ def test_round_trip_scenario_ssp_orchestrator_gives_identical_results(path, name
 
 
 def test_default_experiment_round_trip(tmp_path):
-    archive = export_command(COND_B, tmp_path / "b.ssp", system_name="passive")
+    archive = export_scenario(COND_B, tmp_path / "b.ssp", system_name="passive")
     sim = scenario.load(COND_B).simulation
     assert default_experiment(archive) == Experiment(0.0, sim.stop_time, sim.step, sim.mode)
 
 
 def test_an_enumeration_parameter_is_written_by_its_item_name(tmp_path):
-    archive = export_command(CH3, tmp_path / "a.ssp", system_name="passive-asymmetric")
+    archive = export_scenario(CH3, tmp_path / "a.ssp", system_name="passive-asymmetric")
     with zipfile.ZipFile(archive) as z:
         text = z.read("resources/car.ssv").decode()
     assert '<ssv:Enumeration value="asymmetric"/>' in text
@@ -173,8 +175,8 @@ def test_an_archive_is_unpacked_once_into_the_cache_and_outlives_the_file(semi_a
     archive.unlink()
     second = load_ssp(copy)
     assert [c.fmu for c in second.components] == [c.fmu for c in first.components]
-    assert all(Path(c.fmu).is_file() and Path(c.fmu).is_relative_to(ssp.cache_dir()) for c in first.components)
-    assert not [p for p in ssp.cache_dir().iterdir() if p.name.startswith(".")]  # no half-unpacked folder left
+    assert all(Path(c.fmu).is_file() and Path(c.fmu).is_relative_to(ssp_load.cache_dir()) for c in first.components)
+    assert not [p for p in ssp_load.cache_dir().iterdir() if p.name.startswith(".")]  # no half-unpacked folder left
     simulate(first, 0.02, STEP, ["car.body_acceleration"])
 
 
@@ -217,36 +219,36 @@ def test_other_imports_keep_their_own_prefixes(folder):
     assert len(load_ssp(folder).components) == 3
 
 
-def test_run_ssp_command_writes_the_masters_results(semi_active, tmp_path):
+def test_run_ssp_writes_the_masters_results(semi_active, tmp_path):
     system, archive = semi_active
-    out = run_ssp_command(archive, tmp_path / "out" / "result.csv", stop_time=0.05,
+    out = run_ssp(archive, tmp_path / "out" / "result.csv", stop_time=0.05,
                           record=["car.body_acceleration", "ctrl.damping_demand"])
     written = pd.read_csv(out)
     expected = simulate(system, 0.05, STEP, ["car.body_acceleration", "ctrl.damping_demand"])
     np.testing.assert_array_equal(written.to_numpy(), expected.to_numpy())
 
 
-def test_run_ssp_command_needs_a_stop_time(cond_b, tmp_path):
+def test_run_ssp_needs_a_stop_time(cond_b, tmp_path):
     archive = export_ssp(cond_b["passive"].build(seed=1), tmp_path / "p.ssp", step=STEP)
     with pytest.raises(ConfigError, match="no stopTime; give --stop-time"):
-        run_ssp_command(archive, tmp_path / "r.csv")
+        run_ssp(archive, tmp_path / "r.csv")
     assert not (tmp_path / "r.csv").exists()
 
 
 # ------------------------------------------------------------ export command
 
-def test_export_command_needs_a_system_name_when_there_are_several(tmp_path):
+def test_export_scenario_needs_a_system_name_when_there_are_several(tmp_path):
     with pytest.raises(ConfigError, match="has 2 systems; choose one with --system: passive, passive-asymmetric"):
-        export_command(CH3, tmp_path / "x.ssp")
+        export_scenario(CH3, tmp_path / "x.ssp")
     with pytest.raises(ConfigError, match="--system pasive: .* no such system .did you mean passive"):
-        export_command(CH3, tmp_path / "x.ssp", system_name="pasive")
+        export_scenario(CH3, tmp_path / "x.ssp", system_name="pasive")
     with pytest.raises(ConfigError, match=r"--seed -1: .*seed"):
-        export_command(CH3, tmp_path / "x.ssp", system_name="passive", seed=-1)
+        export_scenario(CH3, tmp_path / "x.ssp", system_name="passive", seed=-1)
     assert list(tmp_path.iterdir()) == []
 
 
-def test_export_command_takes_the_seed_and_overrides(tmp_path):
-    archive = export_command(CH3, tmp_path / "x.ssp", system_name="passive", seed=7,
+def test_export_scenario_takes_the_seed_and_overrides(tmp_path):
+    archive = export_scenario(CH3, tmp_path / "x.ssp", system_name="passive", seed=7,
                              overrides=["systems.passive.parameters.Cs=2000"])
     loaded = load_ssp(archive)
     assert loaded.component("road").parameters["seed"] == 7

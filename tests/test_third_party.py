@@ -33,7 +33,8 @@ from orchestrator.study import scenario
 from orchestrator.ssp.ecos import CSV_RESOLUTION, run_ecos
 from orchestrator.errors import ConfigError
 from orchestrator.fmi.master import simulate
-from orchestrator.ssp.archive import export_ssp, real_outputs
+from orchestrator.ssp.export import export_ssp
+from orchestrator.ssp.run import real_outputs
 from orchestrator.fmi.system import System, model_description
 
 from conftest import MODEL_NAMES, ROOT

@@ -41,9 +41,13 @@ from orchestrator.analysis.linear import StateSpace
 __all__ = [
     "KINDS", "THESIS_ALPHA", "coefficients", "poles", "realisation", "frequency_response", "phase",
     "phase_error", "phase_error_table", "plot_phase_error", "DEFAULT_APPROXIMATIONS", "TABLE_FREQUENCIES",
+    "APPROXIMATIONS", "parse_approximation",
 ]
 
 KINDS = ("standard", "thesis")
+
+#: The approximations a design can be made on, by name: "standard-N" (N = 1..10) or "thesis-4" (eq 7.37).
+APPROXIMATIONS = tuple(f"standard-{n}" for n in range(1, 11)) + ("thesis-4",)
 
 #: Eq 7.37 as printed, in powers of 1/tau: alpha_0 tau^4, alpha_1 tau^3, alpha_2 tau^2, alpha_3 tau, alpha_4.
 THESIS_ALPHA = (1072.0, 536.0, 120.0, 13.55, 1.0)
@@ -54,6 +58,14 @@ DEFAULT_APPROXIMATIONS = (("standard", 2), ("standard", 4), ("thesis", 4), ("sta
 
 #: Frequencies (Hz) of the phase-error table's columns.
 TABLE_FREQUENCIES = (1.0, 2.0, 5.0, 8.0, 10.0, 15.0)
+
+
+def parse_approximation(text: str) -> tuple[str, int]:
+    """"standard-4" -> ("standard", 4); raises ValueError naming what is allowed."""
+    if text not in APPROXIMATIONS:
+        raise ValueError(f"{text!r} is not a delay approximation; allowed: standard-1 ... standard-10, thesis-4")
+    kind, order = text.split("-")
+    return kind, int(order)
 
 
 def _normalised(order, kind):

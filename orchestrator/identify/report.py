@@ -17,7 +17,7 @@ from orchestrator.identify.fit import CLUSTER_BINS, TABLE_3_1, VEHICLE_UNITS, Ps
 from orchestrator.identify.measurements import SIGNALS
 
 __all__ = ["scenario_text", "write_scenario", "psd_scenario", "rms_scenario", "write_psd_results",
-           "write_rms_results", "RESULT_FILES"]
+           "write_rms_results", "psd_summary", "rms_summary", "RESULT_FILES"]
 
 # ------------------------------------------------------------------ scenario
 
@@ -111,6 +111,32 @@ def rms_scenario(result: RmsFit) -> str:
             systems.append((f"{road.road.name}-{run.name}", dict(car),
                             {"G": e["G"].value, "p": e["p"].value, "V": road.road.V}))
     return scenario_text(f"Identified roads: {result.data.path.name}", notes, systems, {"n_co": result.data.n_co})
+
+
+# ------------------------------------------------------------------- summary
+
+def psd_summary(result: PsdFit) -> list[str]:
+    """The estimates of a PSD fit as one line: G, p, the residual, then each fitted car parameter."""
+    e = result.estimates
+    return [f"G = {e['G'].value:.4g} ({e['G'].lo:.4g} - {e['G'].hi:.4g}), p = {e['p'].value:.4f} "
+            + (f"({e['p'].lo:.4f} - {e['p'].hi:.4f})" if e['p'].fitted else "(fixed)")
+            + f", residual {result.residual:.4f}"
+            + "".join(f", {n} = {e[n].value:.4g} ({e[n].lo:.4g} - {e[n].hi:.4g}) {e[n].unit}"
+                      for n in result.fit if n not in ("G", "p"))]
+
+
+def rms_summary(result: RmsFit) -> list[str]:
+    """The estimates of an rms fit, one line per road, with the thesis's G and p where it gives them."""
+    lines = []
+    for road in result.roads:
+        e = road.estimates
+        lines.append(f"road {road.road.name}: G = {e['G'].value:.3g} ({e['G'].lo:.3g} - {e['G'].hi:.3g}), "
+                     f"p = {e['p'].value:.3f} "
+                     + (f"({e['p'].lo:.3f} - {e['p'].hi:.3f})" if e['p'].fitted else "(fixed)")
+                     + f", residual {road.residual:.3f}"
+                     + (f"; thesis G = {road.road.thesis['G']:g}, p = {road.road.thesis['p']:g}, residual "
+                        f"{road.thesis_residual:.3f}" if road.thesis_residual is not None else ""))
+    return lines
 
 
 # -------------------------------------------------------------------- output

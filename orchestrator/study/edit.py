@@ -1,10 +1,16 @@
 """Edit a scenario file in place: one system's controller_parameters line, with every
-other line and comment kept (``python -m orchestrator design --into``)."""
+other line and comment kept (``python -m orchestrator design --into``).
+
+``controlled_system`` finds the system a law is for (before the law is designed),
+``car_differences`` says where its car is not the design model's, and
+``write_law`` writes the law and keeps the edit only if the scenario still loads.
+"""
 
 from __future__ import annotations
 
 import copy
 import json
+import math
 import os
 import re
 import tempfile
@@ -13,14 +19,50 @@ from pathlib import Path
 
 from orchestrator.errors import ConfigError
 from orchestrator.fmi.system import did_you_mean
+from orchestrator.study import scenario
 
-__all__ = ["write_controller_parameters"]
+__all__ = ["controlled_system", "car_differences", "write_law", "write_controller_parameters"]
 
 #: A table header line, [name] or [[name]], with an optional comment.
 _HEADER = re.compile(r'\s*\[\[?\s*[A-Za-z0-9_."-]+(\s*\.\s*[A-Za-z0-9_."-]+)*\s*\]\]?\s*(#.*)?$')
 _SYSTEMS_HEADER = re.compile(r"\s*\[\[\s*systems\s*\]\]\s*(#.*)?$")
 _CONTROLLER_PARAMETERS = re.compile(r"(\s*)controller_parameters\s*=")
 _CONTROLLER = re.compile(r"(\s*)controller\s*=")
+
+
+def controlled_system(path, system: str, controller: str):
+    """The SystemSpec `system` of the scenario `path` (which must load as it is), whose
+    controller must be `controller` (errors name them as --into and --system)."""
+    loaded = scenario.load(path)
+    spec = next((s for s in loaded.systems if s.name == system), None)
+    if spec is None:
+        names = [s.name for s in loaded.systems]
+        raise ConfigError(f"--system {system}: no such system in {path}; systems: {', '.join(names)}")
+    if spec.controller != controller:
+        raise ConfigError(f"--system {system}: its controller is {spec.controller or 'none'} in {path}; "
+                          f"the gains are {controller} parameters (controller = \"{controller}\")")
+    return spec
+
+
+def car_differences(spec, car: dict) -> list[str]:
+    """Where the system's car differs from a design model's `car` (the plant FMU's
+    parameter names, SI), as "Mb = 317.5 (design 400)"; a different car is allowed
+    (robustness studies) but worth saying."""
+    return [f"{k} = {spec.vehicle_values[k]:g} (design {v:g})" for k, v in car.items()
+            if k in spec.vehicle_values and not math.isclose(spec.vehicle_values[k], v, rel_tol=1e-9)]
+
+
+def write_law(path, system: str, parameters: dict) -> None:
+    """Write the parameters into the system's controller_parameters line and check the
+    scenario loads as edited (else undo the edit)."""
+    path = Path(path)
+    before = path.read_bytes()
+    write_controller_parameters(path, system, parameters)
+    try:
+        scenario.load(path)
+    except ConfigError as exc:
+        path.write_bytes(before)
+        raise ConfigError(f"{exc} (the edit is undone)") from None
 
 
 def write_controller_parameters(path, system: str, values: dict) -> None:

@@ -1,20 +1,13 @@
-"""SSP 1.0 (System Structure and Parameterization) archives.
+"""SSP 1.0 import: an archive or an unpacked folder read back as a System the master can run.
 
-`export_ssp` writes a System as an `.ssp` archive: `SystemStructure.ssd`, every
-FMU once under `resources/`, and each component's parameter values as an SSV
-parameter set (`resources/<component>.ssv`, all named alike, bound to their
-component). SSP 1.0's DefaultExperiment has only a start and a stop time, so
-the communication step and the master's mode go in an annotation of it.
-
-`load_ssp` reads an archive or an unpacked folder back as a System the master
-can run: components, connections with their `ssc:LinearTransformation`s and
-parameter bindings (SSV parameter sets, inline or in files). Anything else the
+Components, connections with their ``ssc:LinearTransformation``s and parameter
+bindings (SSV parameter sets, inline or in files) are read. Anything else the
 standard allows but the master cannot honour is refused, naming it. Parameter
 names that match no FMU parameter are refused as well (the standard ignores
 them), so a misspelt parameter cannot go unnoticed.
 
 An archive is unpacked once into a cache folder named by the hash of its
-bytes (`$XDG_CACHE_HOME/suspension-cosim/ssp/`, default `~/.cache/...`): the
+bytes (``$XDG_CACHE_HOME/suspension-cosim/ssp/``, default ``~/.cache/...``): the
 FMU paths of the returned System stay valid for as long as anyone holds them,
 and a path always means the same content (fmpy's model descriptions are
 cached by path). Delete that folder to reclaim the space.
@@ -23,251 +16,27 @@ cached by path). Delete that folder to reclaim the space.
 from __future__ import annotations
 
 import hashlib
-import io
 import os
 import shutil
 import tempfile
 import zipfile
-from dataclasses import dataclass
-from functools import lru_cache
 from pathlib import Path
-from urllib.parse import quote, unquote, urlsplit
+from urllib.parse import unquote, urlsplit
 
-import fmpy
 from lxml import etree
 
-from orchestrator.study import scenario as scenarios
 from orchestrator.errors import ConfigError
-from orchestrator.fmi.master import MODES, simulate
-from orchestrator.fmi.system import (
-    Component,
-    Connection,
-    System,
-    check_parameter,
-    did_you_mean,
-    model_description,
-    split_name,
-)
+from orchestrator.fmi.master import MODES
+from orchestrator.fmi.system import Component, Connection, System, check_parameter, did_you_mean, model_description
+from orchestrator.ssp.schema import (EXPERIMENT_ANNOTATION, FMU_TYPE, NS, PREFIXES, SSC, SSD_NAME, Experiment,
+                                     validate)
 
-__all__ = ["Experiment", "export_ssp", "load_ssp", "default_experiment", "validate", "cache_dir",
-           "export_command", "run_ssp_command", "SSD_NAME"]
+__all__ = ["load_ssp", "default_experiment", "cache_dir"]
 
-SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
-SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
-SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
-#: The namespace of our own annotation content (SSP leaves annotations to each tool).
-OURS = "urn:suspension-cosim:ssp"
-NS = {"ssd": SSD, "ssc": SSC, "ssv": SSV, "sc": OURS}
-_PREFIX = {uri: prefix for prefix, uri in NS.items()}
-
-SSD_NAME = "SystemStructure.ssd"
-FMU_TYPE = "application/x-fmu-sharedlibrary"
 PARAMETER_SET_TYPE = "application/x-ssp-parameter-set"
-#: The DefaultExperiment annotation that carries what SSP 1.0 has no attribute for.
-EXPERIMENT_ANNOTATION = "suspension-cosim.experiment"
-SCHEMA_DIR = Path(fmpy.__file__).resolve().parent / "ssp" / "schema"
 #: The connector kinds an FMU variable can have: each is the variable's FMI causality.
 CONNECTOR_KINDS = ("input", "output", "parameter", "calculatedParameter")
-_ZIP_TIME = (1980, 1, 1, 0, 0, 0)  # fixed entry dates: the same system gives the same archive bytes
 
-
-@dataclass(frozen=True)
-class Experiment:
-    """What an SSP says about running it; None where it says nothing."""
-
-    start_time: float | None = None
-    stop_time: float | None = None
-    step: float | None = None
-    mode: str | None = None
-
-
-# ---------------------------------------------------------------- validation
-
-@lru_cache(maxsize=None)
-def _schema(kind: str) -> etree.XMLSchema:
-    files = {"ssd": "SystemStructureDescription.xsd", "ssv": "SystemStructureParameterValues.xsd"}
-    return etree.XMLSchema(etree.parse(str(SCHEMA_DIR / files[kind])))
-
-
-def _readable(text: str) -> str:
-    """lxml's messages with namespace URIs written as the usual prefixes."""
-    for uri, prefix in _PREFIX.items():
-        text = text.replace("{%s}" % uri, prefix + ":")
-    return text
-
-
-def validate(document, kind: str = "ssd") -> list[str]:
-    """Errors of an SSD ("ssd") or SSV ("ssv") document or element against the
-    SSP 1.0 XSDs that fmpy ships, as 'line N: message'; [] when valid."""
-    schema = _schema(kind)
-    if schema.validate(document):
-        return []
-    return [f"line {e.line}: {_readable(e.message)}" for e in schema.error_log]
-
-
-# -------------------------------------------------------------------- export
-
-def _fmu_resources(system: System) -> dict[Path, str]:
-    """Each distinct FMU file -> its archive name; two different files of one name are told apart."""
-    names: dict[Path, str] = {}
-    for comp in system.components:
-        fmu = Path(comp.fmu).resolve()
-        if fmu not in names:
-            stem, n = fmu.stem, 1
-            while f"resources/{stem}.fmu" in names.values():
-                n += 1
-                stem = f"{fmu.stem}-{n}"
-            names[fmu] = f"resources/{stem}.fmu"
-    return names
-
-
-def _sub(parent, ns: str, tag: str, **attributes):
-    return etree.SubElement(parent, f"{{{NS[ns]}}}{tag}", {k: v for k, v in attributes.items() if v is not None})
-
-
-def _number(value) -> str:
-    return repr(float(value))  # shortest text that reads back as the same double
-
-
-def _type_element(parent, var, units: dict, enumerations: dict) -> None:
-    """The ssc type of a connector, collecting the units and enumerations it names."""
-    if var.type == "Real":
-        unit = var.unit if var.unit in units else None
-        _sub(parent, "ssc", "Real", unit=unit)
-    elif var.type == "Enumeration" and var.declaredType is not None:
-        enumerations[var.declaredType.name] = var.declaredType
-        _sub(parent, "ssc", "Enumeration", name=var.declaredType.name)
-    elif var.type in ("Integer", "Boolean", "String"):
-        _sub(parent, "ssc", var.type)
-
-
-def _ssv(component: Component, parameter_set_name: str) -> etree._Element:
-    """One component's parameter values as an SSV parameter set (names are the FMU's)."""
-    variables = {v.name: v for v in model_description(component.fmu).modelVariables}
-    root = etree.Element(f"{{{SSV}}}ParameterSet", {"version": "1.0", "name": parameter_set_name},
-                         nsmap={"ssv": SSV, "ssc": SSC})
-    parameters = _sub(root, "ssv", "Parameters")
-    for name, value in component.parameters.items():
-        var = variables[name]
-        p = _sub(parameters, "ssv", "Parameter", name=name)
-        if var.type == "Real":
-            _sub(p, "ssv", "Real", value=_number(value))
-        elif var.type == "Integer":
-            _sub(p, "ssv", "Integer", value=str(int(value)))
-        elif var.type == "Enumeration":  # SSV gives the item's name, not its number
-            items = {int(i.value): i.name for i in var.declaredType.items}
-            _sub(p, "ssv", "Enumeration", value=items[int(value)])
-        elif var.type == "Boolean":
-            _sub(p, "ssv", "Boolean", value="true" if value else "false")
-        else:
-            _sub(p, "ssv", "String", value=str(value))
-    return root
-
-
-def _ssd(system: System, name: str, fmus: dict[Path, str], ssv_files: dict[str, str],
-         experiment: Experiment) -> etree._Element:
-    root = etree.Element(f"{{{SSD}}}SystemStructureDescription",
-                         {"version": "1.0", "name": name, "generationTool": "suspension-cosim orchestrator"},
-                         nsmap={"ssd": SSD, "ssc": SSC, "ssv": SSV})
-    top = _sub(root, "ssd", "System", name=name)
-    elements = _sub(top, "ssd", "Elements")
-    units: dict = {}
-    enumerations: dict = {}
-    for comp in system.components:
-        md = model_description(comp.fmu)
-        units.update((u.name, u) for u in md.unitDefinitions if u.name not in units)
-        element = _sub(elements, "ssd", "Component", name=comp.name, type=FMU_TYPE,
-                       source=quote(fmus[Path(comp.fmu).resolve()]), implementation="CoSimulation")
-        connectors = _sub(element, "ssd", "Connectors")
-        for var in md.modelVariables:
-            if var.causality in ("input", "output"):
-                _type_element(_sub(connectors, "ssd", "Connector", name=var.name, kind=var.causality),
-                              var, units, enumerations)
-        if comp.name in ssv_files:
-            bindings = _sub(element, "ssd", "ParameterBindings")
-            _sub(bindings, "ssd", "ParameterBinding", source=quote(ssv_files[comp.name]))
-    if system.connections:
-        connections = _sub(top, "ssd", "Connections")
-        for conn in system.connections:
-            (src, out), (dst, inp) = split_name(conn.source), split_name(conn.target)
-            link = _sub(connections, "ssd", "Connection", startElement=src, startConnector=out,
-                        endElement=dst, endConnector=inp)
-            if conn.transforms:
-                _sub(link, "ssc", "LinearTransformation", factor=repr(conn.factor), offset=repr(conn.offset))
-    if enumerations:
-        listed = _sub(root, "ssd", "Enumerations")
-        for type_name, declared in enumerations.items():
-            enum = _sub(listed, "ssc", "Enumeration", name=type_name)
-            for item in declared.items:
-                _sub(enum, "ssc", "Item", name=item.name, value=str(int(item.value)))
-    used = sorted({u for u in root.xpath("//ssc:Real/@unit", namespaces=NS)})
-    if used:
-        listed = _sub(root, "ssd", "Units")
-        for unit_name in used:
-            base = units[unit_name].baseUnit
-            unit = _sub(listed, "ssc", "Unit", name=unit_name)
-            exponents = {k: str(getattr(base, k)) for k in ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
-                         if base is not None and getattr(base, k)}
-            scale = {} if base is None else {k: _number(getattr(base, k)) for k, default in
-                                             (("factor", 1.0), ("offset", 0.0)) if getattr(base, k) != default}
-            _sub(unit, "ssc", "BaseUnit", **exponents, **scale)
-    default = _sub(root, "ssd", "DefaultExperiment",
-                   startTime=None if experiment.start_time is None else _number(experiment.start_time),
-                   stopTime=None if experiment.stop_time is None else _number(experiment.stop_time))
-    if experiment.step is not None or experiment.mode is not None:
-        annotation = _sub(_sub(default, "ssd", "Annotations"), "ssc", "Annotation", type=EXPERIMENT_ANNOTATION)
-        etree.SubElement(annotation, f"{{{OURS}}}Master",
-                         {k: v for k, v in (("stepSize", None if experiment.step is None else _number(experiment.step)),
-                                            ("mode", experiment.mode)) if v is not None},
-                         nsmap={"sc": OURS})
-    return root
-
-
-def export_ssp(system: System, path, parameter_set_name: str = "parameters", start_time: float = 0.0,
-               stop_time: float | None = None, step: float | None = None, mode: str | None = None,
-               name: str = "system") -> Path:
-    """Write `system` as the SSP 1.0 archive `path` (.ssp) and return its path.
-
-    start_time and stop_time become the DefaultExperiment; step and mode (the
-    master's, "ordered" or "jacobi") its annotation. Every component's
-    parameters form the SSV parameter set `parameter_set_name` (ecos applies
-    it with `--parameterSet NAME`). The archive appears complete or not at all.
-    """
-    path = Path(path)
-    if path.suffix != ".ssp":
-        raise ConfigError(f"{path}: an SSP archive's name must end in .ssp")
-    if not parameter_set_name:
-        raise ConfigError("parameter_set_name = '': a parameter set needs a name")
-    if mode is not None and mode not in MODES:
-        raise ConfigError(f"mode = {mode!r}: allowed: {', '.join(MODES)}")
-    system.check()
-    fmus = _fmu_resources(system)
-    ssv_files = {c.name: f"resources/{c.name}.ssv" for c in system.components if c.parameters}
-    documents = {ssv_files[c.name]: _ssv(c, parameter_set_name) for c in system.components if c.name in ssv_files}
-    documents[SSD_NAME] = _ssd(system, name, fmus, ssv_files,
-                               Experiment(start_time=start_time, stop_time=stop_time, step=step, mode=mode))
-    for member, document in documents.items():
-        errors = validate(document, "ssd" if member == SSD_NAME else "ssv")
-        if errors:  # our own output: a bug here, not a user mistake
-            raise RuntimeError(f"export_ssp wrote an invalid {member}: {errors[0]}")
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "wb") as out, zipfile.ZipFile(out, "w") as archive:
-            for member in [SSD_NAME] + sorted(m for m in documents if m != SSD_NAME):
-                data = etree.tostring(documents[member], xml_declaration=True, encoding="UTF-8", pretty_print=True)
-                archive.writestr(zipfile.ZipInfo(member, _ZIP_TIME), data, zipfile.ZIP_DEFLATED)
-            for fmu, member in fmus.items():  # an FMU is a zip already: stored, not compressed again
-                archive.writestr(zipfile.ZipInfo(member, _ZIP_TIME), fmu.read_bytes(), zipfile.ZIP_STORED)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return path
-
-
-# -------------------------------------------------------------------- import
 
 def cache_dir() -> Path:
     """Where archives are unpacked: one folder per archive content."""
@@ -318,7 +87,7 @@ class _Where:
 
 def _describe(node) -> str:
     qname = etree.QName(node)
-    shown = f"{_PREFIX.get(qname.namespace, '')}:{qname.localname}" if qname.namespace else qname.localname
+    shown = f"{PREFIXES.get(qname.namespace, '')}:{qname.localname}" if qname.namespace else qname.localname
     keys = ("name", "startElement", "startConnector", "endElement", "endConnector", "source")
     attributes = " ".join(f'{k}="{node.get(k)}"' for k in keys if node.get(k) is not None)
     return f"<{shown}{' ' + attributes if attributes else ''}>"
@@ -578,69 +347,3 @@ def default_experiment(path) -> Experiment:
         raise where.error(master, f"stepSize = {step!r}: a step > 0 is required")
     return Experiment(start_time=number(node, "startTime"), stop_time=number(node, "stopTime"), step=step, mode=mode)
 
-
-# ---------------------------------------------------------------- commands
-
-def export_command(scenario_path, out_path, system_name: str | None = None, seed: int | None = None,
-                   overrides=()) -> Path:
-    """`export-ssp SCENARIO OUT.ssp [--system NAME] [--seed N]`: one system of a
-    scenario, with the road seed given (default: the scenario's first), and the
-    scenario's stop time, step and mode as the default experiment."""
-    study = scenarios.load(scenario_path, overrides)
-    names = [s.name for s in study.systems]
-    if system_name is None:
-        if len(names) > 1:
-            raise ConfigError(f"{scenario_path}: has {len(names)} systems; choose one with --system: "
-                              f"{', '.join(names)}")
-        system_name = names[0]
-    if system_name not in names:
-        raise ConfigError(f"--system {system_name}: {scenario_path} has no such system"
-                          f"{did_you_mean(system_name, names)}; systems: {', '.join(names)}")
-    spec = study.systems[names.index(system_name)]
-    seed = study.simulation.seeds[0] if seed is None else seed
-    try:
-        check_parameter(model_description(spec.road_fmu), "seed", seed)
-    except ConfigError as exc:
-        raise ConfigError(f"--seed {seed}: {exc}") from None
-    sim = study.simulation
-    return export_ssp(spec.build(seed), out_path, start_time=0.0, stop_time=sim.stop_time, step=sim.step,
-                      mode=sim.mode, name=spec.name)
-
-
-def real_outputs(system: System) -> list[str]:
-    """Every Real output of every component, `component.variable` (what the master can record)."""
-    return [f"{c.name}.{v.name}" for c in system.components for v in model_description(c.fmu).modelVariables
-            if v.causality == "output" and v.type == "Real"]
-
-
-def run_ssp_command(ssp_path, out_csv, stop_time: float | None = None, step: float | None = None,
-                    mode: str | None = None, record=None) -> Path:
-    """`run-ssp SYSTEM.ssp --out RESULT.csv [--stop-time T] [--step H] [--mode M] [--record comp.var ...]`:
-    run an SSP with the master and write the recorded variables (default: every
-    Real output) as CSV. Arguments not given come from the SSP's default experiment."""
-    system = load_ssp(ssp_path)
-    experiment = default_experiment(ssp_path)
-    start = experiment.start_time or 0.0
-    stop = stop_time if stop_time is not None else experiment.stop_time
-    step = step if step is not None else experiment.step
-    mode = mode or experiment.mode or "ordered"
-    if stop is None:
-        raise ConfigError(f"{ssp_path}: its DefaultExperiment has no stopTime; give --stop-time")
-    if step is None:
-        raise ConfigError(f"{ssp_path}: it gives no communication step (annotation {EXPERIMENT_ANNOTATION}); "
-                          "give --step")
-    frame = simulate(system, stop_time=stop, step=step, record=list(record) if record else real_outputs(system),
-                     start_time=start, mode=mode)
-    out = Path(out_csv)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    text = io.StringIO()
-    frame.to_csv(text, index=False, float_format="%.17g")
-    handle, temporary = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8", newline="") as f:
-            f.write(text.getvalue())
-        os.replace(temporary, out)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return out
