@@ -71,6 +71,7 @@ bench: fmus
 	$(PY) tests/benchmarks/bench_half_car_design.py
 	$(PY) tests/benchmarks/bench_stepping.py
 	$(PY) tests/benchmarks/bench_sweeps.py
+	$(PY) tests/benchmarks/bench_imports.py
 
 clean:
 	rm -rf build fmus/*.fmu results

@@ -20,7 +20,6 @@ import math
 from typing import Callable
 
 import numpy as np
-from scipy import optimize
 
 from orchestrator.analysis import linear
 from orchestrator.analysis.weighting import psd_weight
@@ -103,7 +102,7 @@ def batch_criteria(models: list, road, V, band=(0.15, 15.0), weighting="table2.2
     if not P:
         return out
     V = np.broadcast_to(np.asarray(V, dtype=float), (P,))
-    f, w = linear._quadrature(band)
+    f, w = linear.band_quadrature(band)
     weight = w * psd_weight(f, weighting)
     bad = linear.unstable(rightmost_eigenvalues(models) if rightmost is None else np.asarray(rightmost))
     out[bad] = np.nan
@@ -214,6 +213,8 @@ def walk_and_solve(gap: Callable[[float], float], start: float, lowest: float, h
     """u in [lowest, highest] with gap(u) = 0 for a gap that falls as u rises (u a log10):
     walk `stride` at a time from start, up while gap > 0 and down while it is not, until gap
     changes sign, then Brent's method; None if the walk reaches an end first."""
+    from scipy import optimize  # imported where used: the batch criteria need none of it
+
     a, g_a = start, gap(start)
     step = stride if g_a > 0.0 else -stride
     while True:

@@ -21,7 +21,6 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from scipy import stats
 
 from orchestrator.analysis.spectra import DEFAULT_BAND, band_mean_square, psd
 
@@ -147,6 +146,8 @@ def confidence_interval(values, confidence=0.95):
     n = v.size
     if n < 2:
         raise ValueError("need at least two values for a confidence interval")
+    from scipy import stats  # ~0.6 s to import, and only the intervals need it
+
     mean = v.mean()
     half = stats.t.ppf(0.5 + confidence / 2.0, n - 1) * v.std(ddof=1) / np.sqrt(n)
     return Interval(float(mean), float(mean - half), float(mean + half))
@@ -216,6 +217,8 @@ def change_interval(subject_ms, reference_ms, confidence=0.95):
     s, r = np.asarray(subject_ms, dtype=float), np.asarray(reference_ms, dtype=float)
     if s.shape != r.shape or s.size < 2:
         raise ValueError("paired batches of equal number (at least two) are required")
+    from scipy import stats  # as in confidence_interval
+
     R = s.sum() / r.sum()
     se = np.sqrt(np.var(s - R * r, ddof=1) / s.size) / r.mean()
     t = stats.t.ppf(0.5 + confidence / 2.0, s.size - 1)

@@ -16,6 +16,9 @@ evaluated by composite Gauss-Legendre quadrature on log-spaced
 sub-intervals, split at the Table 2.2 break frequencies (1, 4, 8 Hz) where
 the weighting has kinks. Only an asymptotically stable model has such a
 response: the criteria functions refuse any other with ``UnstableClosedLoop``.
+
+Long because the models, their stability screen and the exact criteria are one
+chain (a model is built, screened, then integrated) over one ``StateSpace``.
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ __all__ = [
     "transfer_matrix",
     "frequency_response",
     "output_psd",
+    "band_quadrature",
     "band_mean_square",
     "band_integral",
     "rms",
@@ -290,7 +294,7 @@ def output_psd(system, road, V, f, outputs=None):
     return {name: np.abs(h) ** 2 * S_road for name, h in H.items()}
 
 
-def _quadrature(band, breakpoints=_BREAKPOINTS, per_decade=50, order=8):
+def band_quadrature(band, breakpoints=_BREAKPOINTS, per_decade=50, order=8):
     """Nodes and weights (Hz) for integrating over ``band``.
 
     Segments end at the band edges and the breakpoints inside the band; each
@@ -366,7 +370,7 @@ def band_integral(psd, band=DEFAULT_BAND, weighting=None, per_decade=50):
     float or ndarray (...)
         Mean square(s) in unit^2.
     """
-    f, w = _quadrature(band, per_decade=per_decade)
+    f, w = band_quadrature(band, per_decade=per_decade)
     return np.sum(w * psd_weight(f, weighting) * np.asarray(psd(f)), axis=-1)
 
 

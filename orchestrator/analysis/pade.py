@@ -37,6 +37,7 @@ from math import factorial
 import numpy as np
 
 from orchestrator.analysis.linear import StateSpace
+from orchestrator.figures import new_figure
 
 __all__ = [
     "KINDS", "THESIS_ALPHA", "coefficients", "poles", "realisation", "frequency_response", "phase",
@@ -239,17 +240,13 @@ def plot_phase_error(target, V=20.0, wheelbase=2.76, approximations=DEFAULT_APPR
     """
     from pathlib import Path
 
-    import matplotlib
-
     tau = wheelbase / V
     f = np.linspace(0.0, f_max, 1501)
     if hasattr(target, "plot"):
         ax, fig = target, None
     else:
-        matplotlib.use("Agg", force=False)
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(7.0, 4.5))
+        fig = new_figure(figsize=(7.0, 4.5))
+        ax = fig.subplots()
     for kind, order in approximations:
         ax.plot(f, phase_error(order, tau, f, kind), label=_label(kind, order),
                 linestyle="--" if kind == "thesis" else "-")
@@ -268,7 +265,4 @@ def plot_phase_error(target, V=20.0, wheelbase=2.76, approximations=DEFAULT_APPR
     path = Path(target)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
     return path

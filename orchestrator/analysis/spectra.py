@@ -7,7 +7,6 @@ Hz, ``S`` is in u^2/Hz and ``integral_0^{fs/2} S df`` is the variance.
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal
 
 from orchestrator.analysis.weighting import psd_weight
 
@@ -55,6 +54,8 @@ def psd(x, fs, method="welch", nperseg=None, window="hann", detrend="constant",
     S : ndarray
         PSD, u^2/Hz.
     """
+    from scipy import signal  # imported where used: the exact (linear) criteria need none of it
+
     x = np.asarray(x, dtype=float)
     n = x.shape[axis]
     if method == "welch":

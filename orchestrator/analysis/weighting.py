@@ -23,7 +23,6 @@ transform (``wk_filter`` oversamples so it stays accurate up to fs/4).
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal
 
 __all__ = [
     "table22_weight",
@@ -131,6 +130,8 @@ def wk_sos(fs):
     fs : float
         Sample rate, Hz.
     """
+    from scipy import signal  # imported where used: the PSD weights need none of it
+
     rows = []
     for b, a, f_c in _wk_sections():
         f_w = min(f_c, fs / 4.0)
@@ -170,6 +171,8 @@ def wk_filter(x, fs, oversample=None, axis=-1):
     ndarray
         Wk-weighted acceleration, m/s^2, same shape as ``x``.
     """
+    from scipy import signal  # as in wk_sos
+
     x = np.asarray(x, dtype=float)
     r = int(oversample) if oversample is not None else max(8, int(np.ceil(4000.0 / fs)))
     if r < 1:

@@ -32,6 +32,10 @@ with ``y_p`` = [front tyre deflection, front suspension deflection, rear tyre,
 rear suspension] (7.29) for the active car, and [front tyre, front
 suspension, front body acceleration, rear tyre, rear suspension, rear body
 acceleration] (7.31) for the semi-active one.
+
+Long because the design model, its two indices (the Lyapunov one on Pade or
+uncorrelated states, the exact-delay frequency integral) and the searches on
+them share the state order and the weights, and change together.
 """
 
 from __future__ import annotations

@@ -21,13 +21,12 @@ m/s^2, DTL in kN and SWS in m.
 from __future__ import annotations
 
 import numpy as np
-import pandas as pd
-from scipy import optimize
 
 from orchestrator.analysis import linear
 from orchestrator.analysis.road_spectra import SingleSlope
 from orchestrator.control.design import limited_state, lqr_full_state
 from orchestrator.control.models import LAWS, active_quarter_car, closed_loop_model, to_state_feedback
+from orchestrator.figures import new_figure
 
 __all__ = ["FIG43_ROAD", "FIG43_LAWS", "design_law", "equal_workspace", "fig43", "plot_fig43"]
 
@@ -120,6 +119,8 @@ def equal_workspace(law, q1_values, sws=0.029, road=FIG43_ROAD, V=20.0, rho=1.0,
         row.update(zip(LAWS[law], design.gains))
         row.update(to_state_feedback(law, design.gains))
         rows.append(row)
+    import pandas as pd  # imported where used: designing one law needs none of it
+
     return pd.DataFrame(rows)
 
 
@@ -142,6 +143,8 @@ def _solve_q2(law, q1, log_q2, sws, road, V, rho, alpha, K0):
         b, g_b = b + step, gap(b + step)
     if np.sign(g_b) == np.sign(g_a):
         return None
+    from scipy import optimize  # as pandas in equal_workspace
+
     x = optimize.brentq(gap, min(a, b), max(a, b), xtol=1e-8)
     return x, design_law(law, q1, 10.0**x, rho, V, alpha, K0=K0)
 
@@ -162,12 +165,8 @@ def plot_fig43(curves, path, sws=0.029):
 
     Points whose design did not converge are left out.  Returns ``path``.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    fig = new_figure(figsize=(6.5, 4.5))
+    ax = fig.subplots()
     for law, frame in curves.items():
         frame = frame[frame["converged"]]  # a search that ran off to huge gains is no design
         ax.plot(frame["dtl"], frame["acc"], marker=".", label=_LABELS.get(law, law))
@@ -178,5 +177,4 @@ def plot_fig43(curves, path, sws=0.029):
     ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=150)
-    plt.close(fig)
     return path

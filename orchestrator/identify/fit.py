@@ -53,6 +53,10 @@ estimate's distribution.
 The model PSD is the continuous one: a signal sampled without an anti-aliasing
 filter carries aliased power the model does not have (co-simulated records at
 a 5 ms step give G about 5-10 % high; at 2 ms the bias is gone).
+
+Long because the PSD and the rms fit are one method in two forms: they share the
+inputs' checks, the parameterisation (ln G, p, ln car parameters), the solver and
+the covariance.
 """
 
 from __future__ import annotations

@@ -13,6 +13,7 @@ import numpy as np
 
 from orchestrator.report import folders as results
 from orchestrator.errors import ConfigError
+from orchestrator.figures import new_figure
 from orchestrator.identify.fit import CLUSTER_BINS, TABLE_3_1, VEHICLE_UNITS, PsdFit, RmsFit, model_psd
 from orchestrator.identify.measurements import SIGNALS
 
@@ -145,15 +146,6 @@ def rms_summary(result: RmsFit) -> list[str]:
 RESULT_FILES = ("estimates.csv", "report.md")
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 _LABELS = {"body_acceleration": ("body acceleration", "(m/s$^2$)$^2$/Hz"),
            "arm_acceleration": ("suspension arm acceleration", "(m/s$^2$)$^2$/Hz"),
            "suspension_displacement": ("suspension displacement", "m$^2$/Hz")}
@@ -179,9 +171,8 @@ def write_psd_results(result: PsdFit, out: Path) -> list[str]:
             for k, fk in enumerate(result.f_all):
                 fh.write(f"{fk:.8g}," + ",".join(f"{result.measured[s][k]:.8g},{result.modelled[s][k]:.8g}"
                                                  for s in result.signals) + "\n")
-        plt = _plt()
-        fig, axes = plt.subplots(len(result.signals), 1, figsize=(7, 3.0 * len(result.signals)), squeeze=False,
-                                 constrained_layout=True)
+        fig = new_figure(figsize=(7, 3.0 * len(result.signals)), constrained_layout=True)
+        axes = fig.subplots(len(result.signals), 1, squeeze=False)
         e = result.estimates
         for ax, s in zip(axes[:, 0], result.signals):
             keep = (result.f_all > 0) & (result.f_all <= max(20.0, result.band[1]))
@@ -197,7 +188,6 @@ def write_psd_results(result: PsdFit, out: Path) -> list[str]:
         axes[-1, 0].set_xlabel("frequency (Hz)")
         fig.suptitle(f"{Path(result.file).name} at {result.V:g} m/s: measured and modelled PSDs", fontsize=11)
         fig.savefig(folder / "psd.png", dpi=110)
-        plt.close(fig)
         lines = [f"# Road identified from {Path(result.file).name}", "",
                  f"- measurements: `{result.file}`, {result.duration:g} s at {result.fs:g} Hz; "
                  f"signals fitted: {', '.join(result.signals)}",
@@ -247,11 +237,11 @@ def write_rms_results(result: RmsFit, out: Path) -> list[str]:
                         at = "" if road.at_thesis is None else f"{road.at_thesis[k][s]:.6g}"
                         fh.write(f"{road.road.name},{run.name},{s},{SIGNALS[s][0]},{value:.6g},"
                                  f"{road.fitted[k][s]:.6g},{road.residuals[k][s]:.6g},{at}\n")
-        plt = _plt()
         f = np.linspace(0.05, 20.0, 800)
         for road in result.roads:
             shown = [s for s in ("body_acceleration", "arm_acceleration")]
-            fig, axes = plt.subplots(1, len(shown), figsize=(11, 4), squeeze=False, constrained_layout=True)
+            fig = new_figure(figsize=(11, 4), constrained_layout=True)
+            axes = fig.subplots(1, len(shown), squeeze=False)
             for ax, s in zip(axes[0], shown):
                 for k, (run, car) in enumerate(zip(road.road.runs, road.vehicles)):
                     color = f"C{k}"
@@ -270,7 +260,6 @@ def write_rms_results(result: RmsFit, out: Path) -> list[str]:
                          f"V = {road.road.V:g} m/s (unweighted, cf. Figs 8.8-8.10)", fontsize=11)
             name = f"psd_{road.road.name}.png"
             fig.savefig(folder / name, dpi=110)
-            plt.close(fig)
             files.append(name)
         lines = [f"# Roads identified from rms values: {data.path.name}", "",
                  f"- source: {data.source}",

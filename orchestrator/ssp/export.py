@@ -63,7 +63,7 @@ def _type_element(parent, var, units: dict, enumerations: dict) -> None:
         _sub(parent, "ssc", var.type)
 
 
-def _ssv(component: Component, parameter_set_name: str) -> etree._Element:
+def _ssv(component: Component, parameter_set_name: str):
     """One component's parameter values as an SSV parameter set (names are the FMU's)."""
     variables = {v.name: v for v in model_description(component.fmu).modelVariables}
     root = etree.Element(f"{{{SSV}}}ParameterSet", {"version": "1.0", "name": parameter_set_name},
@@ -87,7 +87,8 @@ def _ssv(component: Component, parameter_set_name: str) -> etree._Element:
 
 
 def _ssd(system: System, name: str, fmus: dict[Path, str], ssv_files: dict[str, str],
-         experiment: Experiment) -> etree._Element:
+         experiment: Experiment):
+    """The system's SSD root element."""
     root = etree.Element(f"{{{SSD}}}SystemStructureDescription",
                          {"version": "1.0", "name": name, "generationTool": "suspension-cosim orchestrator"},
                          nsmap={"ssd": SSD, "ssc": SSC, "ssv": SSV})

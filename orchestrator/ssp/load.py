@@ -93,8 +93,8 @@ def _describe(node) -> str:
     return f"<{shown}{' ' + attributes if attributes else ''}>"
 
 
-def _parse(file: Path, where: _Where, root_tag: str, kind: str) -> etree._Element:
-    """Parse an SSD or SSV file: well-formed, the right root, version 1.0, valid against the XSD."""
+def _parse(file: Path, where: _Where, root_tag: str, kind: str):
+    """The root element of an SSD or SSV file: well-formed, the right root, version 1.0, valid against the XSD."""
     parser = etree.XMLParser(resolve_entities=False, no_network=True)
     try:
         tree = etree.parse(str(file), parser)
@@ -134,7 +134,7 @@ def _source(node, attribute: str, top: Path, where: _Where) -> Path:
     return file
 
 
-def _open(path) -> tuple[Path, _Where, etree._Element]:
+def _open(path) -> tuple:
     """(the SSP's top folder, where its SSD is, the parsed SSD root)."""
     path = Path(path)
     if path.is_dir():
