@@ -37,7 +37,7 @@ PACKAGE = ROOT / "orchestrator"
 
 #: The packages (and top-level modules) of orchestrator/, from the bottom layer up.
 LAYERS = (
-    ("__init__", "errors", "figures", "data"),  # the package itself and what every layer may use
+    ("__init__", "errors", "files", "figures", "data"),  # the package itself and what every layer may use
     ("fmi",),
     ("analysis",),
     ("control",),

@@ -9,8 +9,6 @@ at all.
 
 from __future__ import annotations
 
-import os
-import tempfile
 import zipfile
 from pathlib import Path
 from urllib.parse import quote
@@ -18,6 +16,7 @@ from urllib.parse import quote
 from lxml import etree
 
 from orchestrator.errors import ConfigError
+from orchestrator.files import replaced_whole
 from orchestrator.fmi.master import MODES
 from orchestrator.fmi.system import Component, System, check_parameter, did_you_mean, model_description, split_name
 from orchestrator.ssp.schema import (EXPERIMENT_ANNOTATION, FMU_TYPE, NS, OURS, SSC, SSD, SSD_NAME, SSV, Experiment,
@@ -175,18 +174,12 @@ def export_ssp(system: System, path, parameter_set_name: str = "parameters", sta
             raise RuntimeError(f"export_ssp wrote an invalid {member}: {errors[0]}")
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "wb") as out, zipfile.ZipFile(out, "w") as archive:
-            for member in [SSD_NAME] + sorted(m for m in documents if m != SSD_NAME):
-                data = etree.tostring(documents[member], xml_declaration=True, encoding="UTF-8", pretty_print=True)
-                archive.writestr(zipfile.ZipInfo(member, _ZIP_TIME), data, zipfile.ZIP_DEFLATED)
-            for fmu, member in fmus.items():  # an FMU is a zip already: stored, not compressed again
-                archive.writestr(zipfile.ZipInfo(member, _ZIP_TIME), fmu.read_bytes(), zipfile.ZIP_STORED)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+    with replaced_whole(path, "wb") as out, zipfile.ZipFile(out, "w") as archive:
+        for member in [SSD_NAME] + sorted(m for m in documents if m != SSD_NAME):
+            data = etree.tostring(documents[member], xml_declaration=True, encoding="UTF-8", pretty_print=True)
+            archive.writestr(zipfile.ZipInfo(member, _ZIP_TIME), data, zipfile.ZIP_DEFLATED)
+        for fmu, member in fmus.items():  # an FMU is a zip already: stored, not compressed again
+            archive.writestr(zipfile.ZipInfo(member, _ZIP_TIME), fmu.read_bytes(), zipfile.ZIP_STORED)
     return path
 
 

@@ -3,12 +3,10 @@ caller gives in place of what it says, and the recorded variables as CSV."""
 
 from __future__ import annotations
 
-import io
-import os
-import tempfile
 from pathlib import Path
 
 from orchestrator.errors import ConfigError
+from orchestrator.files import replaced_whole
 from orchestrator.fmi.master import simulate
 from orchestrator.fmi.system import System, model_description
 from orchestrator.ssp.load import default_experiment, load_ssp
@@ -42,14 +40,6 @@ def run_ssp(ssp_path, out_csv, stop_time: float | None = None, step: float | Non
                      start_time=start, mode=mode)
     out = Path(out_csv)
     out.parent.mkdir(parents=True, exist_ok=True)
-    text = io.StringIO()
-    frame.to_csv(text, index=False, float_format="%.17g")
-    handle, temporary = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8", newline="") as f:
-            f.write(text.getvalue())
-        os.replace(temporary, out)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+    with replaced_whole(out, "w", encoding="utf-8", newline="") as f:
+        frame.to_csv(f, index=False, float_format="%.17g")
     return out

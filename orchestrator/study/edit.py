@@ -13,11 +13,11 @@ import json
 import math
 import os
 import re
-import tempfile
 import tomllib
 from pathlib import Path
 
 from orchestrator.errors import ConfigError
+from orchestrator.files import replaced_whole
 from orchestrator.fmi.system import did_you_mean
 from orchestrator.study import scenario
 
@@ -127,15 +127,9 @@ def write_controller_parameters(path, system: str, values: dict) -> None:
         same = False
     if not same:
         raise refuse("the edited file would not read back with only that table changed")
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8", newline="") as out:
-            out.write(edited)
-        os.chmod(temporary, path.stat().st_mode)  # mkstemp's file is private; keep the scenario's mode
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+    with replaced_whole(path, "w", encoding="utf-8", newline="") as out:
+        out.write(edited)
+        os.fchmod(out.fileno(), path.stat().st_mode)  # mkstemp's file is private; keep the scenario's mode
 
 
 def _trailing_comment(line: str) -> str:
