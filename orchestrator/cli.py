@@ -230,7 +230,6 @@ def _run(args) -> None:
     if args.jobs < 1:
         raise ConfigError(f"--jobs {args.jobs}: a number of worker processes >= 1 is required")
     scheduler = _scheduler(args.scheduler)
-    # Imported here so `--help` stays fast and argument errors need no FMU machinery.
     from orchestrator.report import write as report
     from orchestrator.study import scenario, run as study, sweeps
 
