@@ -37,13 +37,18 @@ from math import factorial
 import numpy as np
 
 from orchestrator.analysis.linear import StateSpace
+from orchestrator.figures import new_figure
 
 __all__ = [
     "KINDS", "THESIS_ALPHA", "coefficients", "poles", "realisation", "frequency_response", "phase",
     "phase_error", "phase_error_table", "plot_phase_error", "DEFAULT_APPROXIMATIONS", "TABLE_FREQUENCIES",
+    "APPROXIMATIONS", "parse_approximation",
 ]
 
 KINDS = ("standard", "thesis")
+
+#: The approximations a design can be made on, by name: "standard-N" (N = 1..10) or "thesis-4" (eq 7.37).
+APPROXIMATIONS = tuple(f"standard-{n}" for n in range(1, 11)) + ("thesis-4",)
 
 #: Eq 7.37 as printed, in powers of 1/tau: alpha_0 tau^4, alpha_1 tau^3, alpha_2 tau^2, alpha_3 tau, alpha_4.
 THESIS_ALPHA = (1072.0, 536.0, 120.0, 13.55, 1.0)
@@ -54,6 +59,14 @@ DEFAULT_APPROXIMATIONS = (("standard", 2), ("standard", 4), ("thesis", 4), ("sta
 
 #: Frequencies (Hz) of the phase-error table's columns.
 TABLE_FREQUENCIES = (1.0, 2.0, 5.0, 8.0, 10.0, 15.0)
+
+
+def parse_approximation(text: str) -> tuple[str, int]:
+    """"standard-4" -> ("standard", 4); raises ValueError naming what is allowed."""
+    if text not in APPROXIMATIONS:
+        raise ValueError(f"{text!r} is not a delay approximation; allowed: standard-1 ... standard-10, thesis-4")
+    kind, order = text.split("-")
+    return kind, int(order)
 
 
 def _normalised(order, kind):
@@ -227,17 +240,13 @@ def plot_phase_error(target, V=20.0, wheelbase=2.76, approximations=DEFAULT_APPR
     """
     from pathlib import Path
 
-    import matplotlib
-
     tau = wheelbase / V
     f = np.linspace(0.0, f_max, 1501)
     if hasattr(target, "plot"):
         ax, fig = target, None
     else:
-        matplotlib.use("Agg", force=False)
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(7.0, 4.5))
+        fig = new_figure(figsize=(7.0, 4.5))
+        ax = fig.subplots()
     for kind, order in approximations:
         ax.plot(f, phase_error(order, tau, f, kind), label=_label(kind, order),
                 linestyle="--" if kind == "thesis" else "-")
@@ -256,7 +265,4 @@ def plot_phase_error(target, V=20.0, wheelbase=2.76, approximations=DEFAULT_APPR
     path = Path(target)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
     return path
