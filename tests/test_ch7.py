@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from orchestrator.analysis import half_car
-from orchestrator.study import preview, scenario, run as study
+from orchestrator.control import preview
+from orchestrator.study import scenario, run as study
 from orchestrator.control import half_car as design
 
 ROOT = Path(__file__).resolve().parent.parent

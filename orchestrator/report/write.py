@@ -26,7 +26,8 @@ import numpy as np
 import pandas as pd
 
 from orchestrator.analysis import linear
-from orchestrator.study import preview, response
+from orchestrator.control import preview
+from orchestrator.study import response
 from orchestrator.report import folders as results
 from orchestrator.report.folders import MARKER  # noqa: F401 (part of this module's interface)
 from orchestrator.control.sweep import plot_fig43

@@ -125,7 +125,7 @@ def parse_sweep(ctx, raw, k, names, fmu_dir, road_fmu, road, systems):
 
 
 def _preview_designs(ctx, raw, path, name, road_fmu, road) -> PreviewDesignSpec:
-    from orchestrator.study.preview import APPROXIMATIONS, CURVE_LAWS  # noqa: PLC0415 (preview imports this module)
+    from orchestrator.control.preview import APPROXIMATIONS, CURVE_LAWS  # noqa: PLC0415 (preview imports this module)
 
     def weights(key, default):
         value = raw.get(key, list(default))

@@ -339,7 +339,7 @@ class WeightSweepSpec:
 
 @dataclass
 class PreviewDesignSpec:
-    """Chapter 7's active half-car laws (orchestrator.study.preview): the thesis's K_AU and K_AC,
+    """Chapter 7's active half-car laws (orchestrator.control.preview): the thesis's K_AU and K_AC,
     an uncorrelated design, correlated designs on Pade models and the exact-delay design,
     all evaluated with the exact delay on the scenario's road."""
     name: str

@@ -26,7 +26,7 @@ import pandas as pd
 
 from orchestrator.analysis import half_car, pade
 from orchestrator.control import half_car as design
-from orchestrator.study.scenario import thesis_tables
+from orchestrator.data import thesis_tables
 
 __all__ = ["APPROXIMATIONS", "NO_OPTIMUM", "WHEELBASE", "CURVE_LAWS", "parse_approximation", "compare_designs",
            "gain_columns", "phase_errors", "plot_phase_errors", "equal_workspace_point"]
