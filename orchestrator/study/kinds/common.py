@@ -12,12 +12,13 @@ import pandas as pd
 
 from scipy import interpolate
 
+from orchestrator.analysis import linear
 from orchestrator.fmi.system import did_you_mean
 from orchestrator.study import values as read
 from orchestrator.study.spec import SystemSpec
 
 __all__ = ["Scope", "DESIGNS", "WEIGHTS", "CONTROLLER_FMU", "CLAIM_KEYS", "base_system", "branch", "acc_at",
-           "acc_on_curve", "pick", "dtl_range", "short"]
+           "acc_on_curve", "pick", "dtl_range", "short", "unstable_count"]
 
 
 @dataclass(frozen=True)
@@ -94,3 +95,8 @@ def dtl_range(dtl) -> str:
 
 def short(path: str) -> str:
     return path.split(".", 1)[-1]
+
+
+def unstable_count(reasons) -> int:
+    """How many of a sweep's points were set aside for an unstable closed loop (their reason says so)."""
+    return int(pd.Series(reasons, dtype=object).astype(str).str.contains(linear.UNSTABLE, regex=False).sum())

@@ -1,0 +1,73 @@
+"""Charts shared by the reports: ACC against DTL (systems as points, sweeps as curves),
+and Fig 9.2's panels from finished results folders. Figures are drawn on
+matplotlib.figure.Figure, never through pyplot, so a user's backend is left alone."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pandas as pd
+from matplotlib.figure import Figure
+
+from orchestrator.errors import ConfigError
+
+__all__ = ["plot_acc_dtl", "fig92"]
+
+
+def plot_acc_dtl(ax, points: pd.DataFrame, curves: pd.DataFrame) -> None:
+    """ACC against DTL: systems (metrics.csv rows: system, ACC, DTL) as labelled
+    points and curves (curves.csv rows: curve, acc, dtl) as lines."""
+    for name, frame in curves.groupby("curve", sort=False):
+        ax.plot(frame["dtl"], frame["acc"], marker=".", lw=1.0, label=name)
+    ax.scatter(points["DTL"], points["ACC"], marker="o", s=18, color="k", zorder=3, label="systems")
+    if {"thesis_ACC", "thesis_DTL"} <= set(points.columns):
+        ax.scatter(points["thesis_DTL"], points["thesis_ACC"], marker="s", s=22, facecolors="none",
+                   edgecolors="C3", zorder=3, label="the thesis's values")
+    for row in points.itertuples():
+        ax.annotate(row.system, (row.DTL, row.ACC), xytext=(3, 3), textcoords="offset points", fontsize=7)
+    ax.set_xlabel("DTL, rms dynamic tyre load (kN)")
+    ax.set_ylabel("ACC, weighted rms body acceleration (m/s$^2$)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+
+def fig92(folders: list[Path], out: Path) -> Path:
+    """Fig 9.2: the ACC-DTL chart of each results folder (its metrics.csv and,
+    if it has one, curves.csv) side by side, written to `out` (PNG) whole or not at all."""
+    panels = []
+    for folder in map(Path, folders):
+        metrics, curves = folder / "metrics.csv", folder / "curves.csv"
+        if not metrics.is_file():
+            raise ConfigError(f"{folder}: no metrics.csv, so not a finished results folder "
+                              f"(run its scenario first, e.g. make scenario NAME={folder.name})")
+        table = _read_csv(metrics, ("system", "ACC", "DTL"))
+        panels.append((folder.name, table, _read_csv(curves, ("curve", "acc", "dtl")) if curves.is_file()
+                       else pd.DataFrame(columns=["curve", "acc", "dtl"])))
+    if not panels:
+        raise ConfigError("fig92: give at least one results folder")
+    fig = Figure(figsize=(5.5 * len(panels), 4.8), constrained_layout=True)
+    axes = fig.subplots(1, len(panels), squeeze=False)
+    for ax, (name, table, curves) in zip(axes[0], panels):
+        plot_acc_dtl(ax, table, curves)
+        ax.set_title(name if len(curves) else f"{name} (no curves.csv: systems only)", fontsize=10)
+    out = Path(out)
+    partial = out.with_name(f".{out.name}.partial-{os.getpid()}.png")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(partial, dpi=120)
+        os.replace(partial, out)
+    except OSError as exc:
+        raise ConfigError(f"--out {out}: cannot be written ({exc.strerror or exc})") from None
+    finally:
+        partial.unlink(missing_ok=True)
+    return out
+
+def _read_csv(path: Path, columns) -> pd.DataFrame:
+    """A results CSV with the columns a chart needs, or one ConfigError line."""
+    try:
+        table = pd.read_csv(path)
+    except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise ConfigError(f"{path}: cannot be read as CSV ({exc})") from None
+    if not set(columns) <= set(table.columns):
+        raise ConfigError(f"{path}: columns {', '.join(columns)} are required; it has {', '.join(table.columns)}")
+    return table
