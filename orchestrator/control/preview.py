@@ -25,10 +25,11 @@ import numpy as np
 import pandas as pd
 
 from orchestrator.analysis import half_car, pade
+from orchestrator.analysis.pade import parse_approximation
 from orchestrator.control import half_car as design
 from orchestrator.data import thesis_tables
 
-__all__ = ["APPROXIMATIONS", "NO_OPTIMUM", "WHEELBASE", "CURVE_LAWS", "parse_approximation", "compare_designs",
+__all__ = ["NO_OPTIMUM", "WHEELBASE", "CURVE_LAWS", "compare_designs",
            "gain_columns", "phase_errors", "plot_phase_errors", "equal_workspace_point"]
 
 #: Table 7.1's wheelbase a + b, m: the design models' (delay (a + b) / V).
@@ -36,17 +37,6 @@ WHEELBASE = design.VEHICLE["a"] + design.VEHICLE["b"]
 
 #: What a table says of a design whose index has no stabilising optimum.
 NO_OPTIMUM = "no stabilising optimum"
-
-#: Pade models a correlated design can be made on: "standard-N" (N = 1..10) or "thesis-4" (eq 7.37).
-APPROXIMATIONS = tuple(f"standard-{n}" for n in range(1, 11)) + ("thesis-4",)
-
-
-def parse_approximation(text: str) -> tuple[str, int]:
-    """"standard-4" -> ("standard", 4); raises ValueError naming what is allowed."""
-    if text not in APPROXIMATIONS:
-        raise ValueError(f"{text!r} is not a delay approximation; allowed: standard-1 ... standard-10, thesis-4")
-    kind, order = text.split("-")
-    return kind, int(order)
 
 
 def gain_columns() -> list[str]:

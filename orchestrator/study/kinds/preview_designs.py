@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from orchestrator.analysis import linear
+from orchestrator.analysis import linear, pade
 from orchestrator.control import preview
 from orchestrator.errors import SimulationError
 from orchestrator.fmi.variables import enum_name, parameter_defaults
@@ -40,7 +40,7 @@ class PreviewDesignSpec:
     kind: str
     uncorrelated: tuple[float, float]   # (tyre, suspension) weights, thesis units, rho = 1
     correlated: tuple[float, float]
-    pade: tuple[str, ...]               # preview.APPROXIMATIONS
+    pade: tuple[str, ...]               # pade.APPROXIMATIONS
     alpha: float                        # cycles/m, filtered white-noise design road
     road_fmu: Path
     road_values: dict
@@ -95,7 +95,7 @@ def parse(ctx, raw, path: str, name: str, kind: str, scope) -> PreviewDesignSpec
         raise ctx.error(f"{path}.pade", approximations, "a non-empty array of delay approximations, e.g. "
                                                         '["standard-4", "thesis-4"]')
     for j, text in enumerate(approximations):
-        read.choice(ctx, text, f"{path}.pade[{j}]", preview.APPROXIMATIONS)
+        read.choice(ctx, text, f"{path}.pade[{j}]", pade.APPROXIMATIONS)
     alpha = read.positive(ctx, raw.get("alpha", 0.005), f"{path}.alpha", "a filter coefficient in cycles/m")
     road_values = {**parameter_defaults(road_fmu), **road}
     if enum_name(road_fmu, "source", road_values["source"]) in ("file", "step"):
