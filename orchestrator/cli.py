@@ -230,20 +230,42 @@ def _run(args) -> None:
     if args.jobs < 1:
         raise ConfigError(f"--jobs {args.jobs}: a number of worker processes >= 1 is required")
     scheduler = _scheduler(args.scheduler)
-    from orchestrator.report import write as report
-    from orchestrator.study import scenario, run as study, sweeps
+    from orchestrator.study import document
+    from orchestrator.study.execute import Executor, Options
+    from orchestrator.study.load import load
+    from orchestrator.study.run import run
 
     out = args.out or Path("results") / args.scenario.stem
-    loaded = scenario.load(args.scenario, args.overrides)  # a mistake in it leaves earlier results alone
-    report.clear_previous(out)  # a run that fails must not leave an earlier result looking current
+    loaded = load(args.scenario, args.overrides)  # a mistake in it leaves earlier results alone
+    document.clear_previous(out)  # a run that fails must not leave an earlier result looking current
     say = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
-    store = args.store or out.parent / ".sweeps" / out.name  # beside the results, which report.write replaces
-    with sweeps.using(sweeps.Options(store=store, scheduler=scheduler, restart=args.restart,
-                                     progress=not args.quiet)):
-        result = study.run(loaded, progress=not args.quiet, status=say, jobs=args.jobs)
-    files = report.write(result, out)
+    store = args.store or out.parent / ".sweeps" / out.name  # beside the results, which document.write replaces
+    executor = Executor(Options(jobs=args.jobs, store=store, scheduler=scheduler, restart=args.restart,
+                                progress=None if args.quiet else _SweepBar(), status=say))
+    result = run(loaded, executor, progress=not args.quiet)
+    files = document.write(result, out)
     if say:
         say(f"wrote {out}/: {', '.join(files)}")
+
+
+class _SweepBar:
+    """A sweep's progress as a tqdm bar on stderr: points done, failed, and the rate."""
+
+    def start(self, name: str, total: int, done: int, failed: int) -> None:
+        from tqdm import tqdm
+
+        self.failed = failed
+        self.bar = tqdm(total=total, initial=done, desc=f"sweep {name}", unit="pt", file=sys.stderr,
+                        dynamic_ncols=True, smoothing=0.1)
+        self.bar.set_postfix(failed=failed, refresh=False)
+
+    def advance(self, failed: bool) -> None:
+        self.failed += failed
+        self.bar.set_postfix(failed=self.failed, refresh=False)
+        self.bar.update(1)
+
+    def finish(self) -> None:
+        self.bar.close()
 
 
 def _scheduler(address: str | None) -> str | None:
@@ -259,9 +281,9 @@ def _scheduler(address: str | None) -> str | None:
 
 
 def _fig92(args) -> None:
-    from orchestrator.report import write as report
+    from orchestrator.report.plots import fig92
 
-    print(f"wrote {report.fig92(args.folders, args.out)}", file=sys.stderr)
+    print(f"wrote {fig92(args.folders, args.out)}", file=sys.stderr)
 
 
 def _design(args) -> None:

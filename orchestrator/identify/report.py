@@ -55,7 +55,7 @@ def scenario_text(title: str, notes: list, systems: list, road: dict) -> str:
 
 def write_scenario(path, text: str) -> Path:
     """Write a scenario file atomically, after checking that the scenario loader accepts it."""
-    from orchestrator.study import scenario
+    from orchestrator.study.load import load
 
     path = Path(path)
     if path.is_dir():
@@ -69,7 +69,7 @@ def write_scenario(path, text: str) -> Path:
         with os.fdopen(handle, "w", encoding="utf-8") as out:
             out.write(text)
         try:
-            scenario.load(temporary)
+            load(temporary)
         except ConfigError as exc:
             raise ConfigError(f"--write-scenario {path}: the scenario would not load: {exc}") from None
         os.chmod(temporary, 0o644)

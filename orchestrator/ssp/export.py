@@ -21,7 +21,7 @@ from orchestrator.fmi.master import MODES
 from orchestrator.fmi.system import Component, System, check_parameter, did_you_mean, model_description, split_name
 from orchestrator.ssp.schema import (EXPERIMENT_ANNOTATION, FMU_TYPE, NS, OURS, SSC, SSD, SSD_NAME, SSV, Experiment,
                                      validate)
-from orchestrator.study import scenario as scenarios
+from orchestrator.study.load import load
 
 __all__ = ["export_ssp", "export_scenario"]
 
@@ -189,7 +189,7 @@ def export_scenario(scenario_path, out_path, system_name: str | None = None, see
     with the road seed given (default: the scenario's first) and the scenario's stop
     time, step and mode as the default experiment (``export-ssp``; errors name the
     choices as its options --system and --seed)."""
-    study = scenarios.load(scenario_path, overrides)
+    study = load(scenario_path, overrides)
     names = [s.name for s in study.systems]
     if system_name is None:
         if len(names) > 1:

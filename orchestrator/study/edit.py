@@ -19,7 +19,7 @@ from pathlib import Path
 from orchestrator.errors import ConfigError
 from orchestrator.files import replaced_whole
 from orchestrator.fmi.system import did_you_mean
-from orchestrator.study import scenario
+from orchestrator.study.load import load
 
 __all__ = ["controlled_system", "car_differences", "write_law", "write_controller_parameters"]
 
@@ -33,7 +33,7 @@ _CONTROLLER = re.compile(r"(\s*)controller\s*=")
 def controlled_system(path, system: str, controller: str):
     """The SystemSpec `system` of the scenario `path` (which must load as it is), whose
     controller must be `controller` (errors name them as --into and --system)."""
-    loaded = scenario.load(path)
+    loaded = load(path)
     spec = next((s for s in loaded.systems if s.name == system), None)
     if spec is None:
         names = [s.name for s in loaded.systems]
@@ -59,7 +59,7 @@ def write_law(path, system: str, parameters: dict) -> None:
     before = path.read_bytes()
     write_controller_parameters(path, system, parameters)
     try:
-        scenario.load(path)
+        load(path)
     except ConfigError as exc:
         path.write_bytes(before)
         raise ConfigError(f"{exc} (the edit is undone)") from None

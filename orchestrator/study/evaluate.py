@@ -39,7 +39,8 @@ from orchestrator.control.design import limited_state
 from orchestrator.control.models import FMU_SIGNALS
 from orchestrator.errors import ConfigError, SimulationError
 from orchestrator.fmi.master import simulate
-from orchestrator.study.fmus import controller_connections, enum_name
+from orchestrator.fmi.variables import enum_name
+from orchestrator.study.fmus import controller_connections
 from orchestrator.study.results import SystemResult
 from orchestrator.study.spec import CRITERIA, CRITERIA_OUTPUTS, WIRINGS, Scenario, SystemSpec, criteria_outputs
 

@@ -20,7 +20,9 @@ import pandas as pd
 
 from orchestrator.errors import SimulationError
 from orchestrator.fmi.master import simulate as simulate_system
-from orchestrator.study.scenario import ResponseClaim, Scenario, SystemSpec, enum_name
+from orchestrator.fmi.variables import enum_name
+from orchestrator.study.spec import ResponseClaim, Scenario, SystemSpec
+from orchestrator.study.verdicts import Verdict
 
 __all__ = ["ResponseResult", "front_contact", "rear_contact", "simulate", "excursions", "check", "plot", "table"]
 
@@ -68,7 +70,7 @@ def excursions(result: ResponseResult, window: tuple[float, float]) -> dict[str,
 
 
 def check(claim: ResponseClaim, results: list[ResponseResult]) -> tuple[str, str, pd.DataFrame]:
-    """Verdict ("reproduced", "partly", "not reproduced"), why, and the numbers behind it."""
+    """The Verdict, why, and the numbers behind it."""
     by_name = {r.spec.name: r for r in results}
     subject = excursions(by_name[claim.subject], claim.window)
     reference = excursions(by_name[claim.reference], claim.window)
@@ -77,7 +79,7 @@ def check(claim: ResponseClaim, results: list[ResponseResult]) -> tuple[str, str
              "ratio": subject[s] / reference[s] if reference[s] > 0 else np.inf} for s in claim.signals]
     numbers = pd.DataFrame(rows)
     held = numbers["ratio"].to_numpy() >= claim.ratio
-    verdict = "reproduced" if held.all() else "not reproduced" if not held.any() else "partly"
+    verdict = Verdict.REPRODUCED if held.all() else Verdict.NOT_REPRODUCED if not held.any() else Verdict.PARTLY
     shown = "; ".join(f"{r['signal']} x{r['ratio']:.3g}" for r in rows)
     why = (f"largest excursion of {claim.subject} against {claim.reference} from {claim.window[0]:g} to "
            f"{claim.window[1]:g} s after the front wheel's contact: {shown} (at least x{claim.ratio:g} expected).")

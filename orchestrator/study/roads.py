@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["one_period"]
+__all__ = ["one_period", "ROAD_SET_BY_STUDY"]
+
+#: Road parameters the study sets itself, so a scenario must not.
+ROAD_SET_BY_STUDY = {
+    "seed": "set from simulation.seeds",
+    "length": "set by the study to V x simulation.duration, so the record is exactly one profile period",
+}
 
 
 def one_period(ctx, sim, values, path, adjustments):

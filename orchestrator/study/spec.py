@@ -11,12 +11,13 @@ from pathlib import Path
 
 from orchestrator.fmi.system import Component, Connection, System
 
-__all__ = ["CRITERIA", "HALF_CAR_ENDS", "criteria_outputs", "CRITERIA_OUTPUTS", "WIRINGS", "ANALYSIS_KINDS",
+__all__ = ["CRITERIA", "UNITS", "HALF_CAR_ENDS", "criteria_outputs", "CRITERIA_OUTPUTS", "WIRINGS", "ANALYSIS_KINDS",
            "Thesis", "Simulation", "Analysis", "ResponseClaim", "SystemSpec", "Claim", "Target", "Comparison",
            "Scenario"]
 
-#: The criteria (units: ACC m/s^2, DTL kN, SWS m).
+#: The criteria and their units.
 CRITERIA = ("ACC", "DTL", "SWS")
+UNITS = {"ACC": "m/s^2", "DTL": "kN", "SWS": "m"}
 
 #: The ends of a half car; a quarter car has one end, "".
 HALF_CAR_ENDS = ("front", "rear")

@@ -40,7 +40,7 @@ KINDS = {
     "passive_workspace": ("name", "kind", "system", "ks", "points", "sws"),
     "weights": ("name", "kind", "system", "design", "q1", "q2", "q3", "rho", "points", "sws", "alpha"),
 }
-ON_ACC_DTL = True   # its curve goes on the study's ACC-DTL plot
+ON_ACC_DTL = True   # a sweep of it calls for the study's ACC-DTL plot
 
 _MAX_DECADES = 8        # how far from its start a solved quantity's search walks
 _SWS_RTOL = 1e-3        # a solved point whose SWS misses the target by more is not used

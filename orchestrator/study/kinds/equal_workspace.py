@@ -35,7 +35,7 @@ __all__ = ["KINDS", "CLAIMS", "Claim", "EqualWorkspaceSpec", "EqualWorkspaceResu
            "write", "markdown"]
 
 KINDS = {"equal_workspace": ("name", "kind", "laws", "sws", "q1", "points", "alpha", "claims")}
-ON_ACC_DTL = True   # its curves go on the study's ACC-DTL plot
+ON_ACC_DTL = True   # a sweep of it calls for the study's ACC-DTL plot
 
 #: The thesis claims this kind checks, and the laws each compares (they must be among the sweep's laws).
 CLAIMS = {

@@ -1,7 +1,6 @@
-"""The thesis's claims about grid, list and contour sweeps (``sweeps.SWEEP_CHECKS``),
-checked against a finished sweep: each gives a ``study.Finding`` with its
-verdict (reproduced / partly / not reproduced / not checked), why, and the
-numbers behind it.
+"""The thesis's claims about grid, list and contour sweeps (``design_spec.CHECKS``),
+checked against a finished sweep: each gives a ``verdicts.Finding`` with its
+Verdict, why, and the numbers behind it.
 
 - change: the points selected by ``at`` against their reference points (the
   same values but for those in ``reference``), relative ACC and DTL change
@@ -27,23 +26,25 @@ import pandas as pd
 
 from orchestrator.analysis import contour
 from orchestrator.analysis.criteria import describe_change_range
-from orchestrator.study.sweeps import TIE, DesignSweepResult, SweepCheck, _short, evaluate_point
+from orchestrator.study.kinds.common import short
+from orchestrator.study.kinds.design_points import evaluate_point
+from orchestrator.study.kinds.design_spec import DesignSweepResult, SweepCheck
+from orchestrator.study.verdicts import TIE, Finding, Verdict
 
 __all__ = ["check"]
 
 
 def check(claim: SweepCheck, result: DesignSweepResult, scenario):
-    from orchestrator.study.run import Finding
     verdict, why, numbers = CHECKS[claim.check](claim, result, scenario)
     return Finding(claim, verdict, why, numbers)
 
 
-def _verdict(held: list[str]) -> str:
+def _verdict(held: list[str]) -> Verdict:
     if held and all(h == "all" for h in held):
-        return "reproduced"
+        return Verdict.REPRODUCED
     if not held or all(h == "none" for h in held):
-        return "not reproduced"
-    return "partly"
+        return Verdict.NOT_REPRODUCED
+    return Verdict.PARTLY
 
 
 def _match(frame: pd.DataFrame, at: dict) -> np.ndarray:
@@ -74,13 +75,13 @@ def _change(claim: SweepCheck, result: DesignSweepResult, scenario):
         frame = frame[np.isfinite(frame["acc"].to_numpy(dtype=float))].reset_index(drop=True)
     subjects = frame[_match(frame, claim.at)]
     if not len(subjects):
-        return "not checked", f"no point that ran has {_where(claim.at)}", pd.DataFrame()
+        return Verdict.NOT_CHECKED, f"no point that ran has {_where(claim.at)}", pd.DataFrame()
     paths = _paths(result)
     rows = []
     for _, s in subjects.iterrows():
         ref_at = {p: s[p] for p in paths if p not in claim.reference} | claim.reference
         ref = frame[_match(frame, ref_at)]
-        row = {**{_short(p) if p != "target" else "SWS target": s[p] for p in paths},
+        row = {**{short(p) if p != "target" else "SWS target": s[p] for p in paths},
                "ACC (m/s^2)": s["acc"], "DTL (kN)": s["dtl"], "SWS (m)": s["sws"], "set aside": s["reason"]}
         if not len(ref):
             row.update({"reference ACC (m/s^2)": math.nan, "reference DTL (kN)": math.nan})
@@ -93,7 +94,7 @@ def _change(claim: SweepCheck, result: DesignSweepResult, scenario):
     table = pd.DataFrame(rows)
     compared = table[np.isfinite(table["reference ACC (m/s^2)"])]
     if not len(compared):
-        return "not checked", f"no usable reference point ({_where(claim.reference)}) for {_where(claim.at)}", table
+        return Verdict.NOT_CHECKED, f"no usable reference point ({_where(claim.reference)}) for {_where(claim.at)}", table
     inside = {}
     for name, limits in (("ACC", claim.acc), ("DTL", claim.dtl)):
         if limits is not None:
@@ -113,19 +114,19 @@ def _change(claim: SweepCheck, result: DesignSweepResult, scenario):
         why += (f" {np.count_nonzero(aside)} of these point(s) lie beyond the sweep's limit and are not on its "
                 f"curves: {compared['set aside'][aside].iloc[0]}.")
     if claim.mode == "any":
-        verdict = ("reproduced" if every.any() else
-                   "partly" if any(ok.any() for ok in inside.values()) else "not reproduced")
+        verdict = (Verdict.REPRODUCED if every.any() else
+                   Verdict.PARTLY if any(ok.any() for ok in inside.values()) else Verdict.NOT_REPRODUCED)
         if every.any():
             why += f" {np.count_nonzero(every)} point(s) meet every range."
     else:
         verdict = _verdict(["all" if ok.all() else "some" if ok.any() else "none" for ok in inside.values()])
-    if verdict == "reproduced" and (aside[every].all() if claim.mode == "any" else aside.any()):
-        verdict = "partly"  # the numbers hold only where the sweep's own rule (the SWS limit) sets them aside
+    if verdict == Verdict.REPRODUCED and (aside[every].all() if claim.mode == "any" else aside.any()):
+        verdict = Verdict.PARTLY  # the numbers hold only where the sweep's own rule (the SWS limit) sets them aside
     return verdict, why, table
 
 
 def _where(at: dict) -> str:
-    return ", ".join(f"{_short(p)} = {v:g}" for p, v in at.items()) or "(any)"
+    return ", ".join(f"{short(p)} = {v:g}" for p, v in at.items()) or "(any)"
 
 
 def _monotone(claim: SweepCheck, result: DesignSweepResult, scenario):
@@ -144,15 +145,15 @@ def _monotone(claim: SweepCheck, result: DesignSweepResult, scenario):
                      "steps against the claim": int(np.count_nonzero(wrong)),
                      "largest such step (%)": 100 * float(np.max(np.abs(steps[wrong]))) if wrong.any() else 0.0})
     if not rows:
-        return "not checked", "no curve has two usable points", pd.DataFrame()
+        return Verdict.NOT_CHECKED, "no curve has two usable points", pd.DataFrame()
     table = pd.DataFrame(rows)
     bad = int((table["steps against the claim"] > 0).sum())
-    why = (f"{criterion.upper()} {'rises' if claim.sense == 'increasing' else 'falls'} with {_short(column)} along "
+    why = (f"{criterion.upper()} {'rises' if claim.sense == 'increasing' else 'falls'} with {short(column)} along "
            f"{len(rows) - bad} of {len(rows)} curves (steps within {100 * TIE:g} % count as ties)")
     if bad:
         worst = table.loc[table["largest such step (%)"].idxmax()]
         why += f"; against it on {bad}, at most {worst['largest such step (%)']:.2f} % ({worst['curve']})"
-    verdict = "reproduced" if not bad else "not reproduced" if bad == len(rows) else "partly"
+    verdict = Verdict.REPRODUCED if not bad else Verdict.NOT_REPRODUCED if bad == len(rows) else Verdict.PARTLY
     return verdict, why + ".", table
 
 
@@ -164,20 +165,20 @@ def _largest_gain(claim: SweepCheck, result: DesignSweepResult, scenario):
         first = frame.iloc[0]
         k = int(frame["acc"].to_numpy().argmin())
         best = frame.iloc[k]
-        rows.append({"curve": name, _short(claim.parameter): first[claim.parameter],
+        rows.append({"curve": name, short(claim.parameter): first[claim.parameter],
                      "first ACC (m/s^2)": first["acc"], "least ACC (m/s^2)": best["acc"],
                      "gain (%)": 100 * (1.0 - best["acc"] / first["acc"]),
                      "DTL change there (%)": 100 * (best["dtl"] / first["dtl"] - 1.0)})
     if len(rows) < 2:
-        return "not checked", "fewer than two curves with two usable points", pd.DataFrame(rows)
-    table = pd.DataFrame(rows).sort_values(_short(claim.parameter)).reset_index(drop=True)
+        return Verdict.NOT_CHECKED, "fewer than two curves with two usable points", pd.DataFrame(rows)
+    table = pd.DataFrame(rows).sort_values(short(claim.parameter)).reset_index(drop=True)
     gains = table["gain (%)"].to_numpy()
     ordered = bool(np.all(np.diff(gains) > 0))
     ends = gains[-1] > gains[0]
-    why = ("largest ACC reduction below each curve's first point, by " + _short(claim.parameter) + ": "
-           + ", ".join(f"{v:g}: {g:.1f} %" for v, g in zip(table[_short(claim.parameter)], gains))
+    why = ("largest ACC reduction below each curve's first point, by " + short(claim.parameter) + ": "
+           + ", ".join(f"{v:g}: {g:.1f} %" for v, g in zip(table[short(claim.parameter)], gains))
            + (" - it grows with it" if ordered else " - it does not grow steadily with it") + ".")
-    return ("reproduced" if ordered else "partly" if ends else "not reproduced"), why, table
+    return (Verdict.REPRODUCED if ordered else Verdict.PARTLY if ends else Verdict.NOT_REPRODUCED), why, table
 
 
 def _curves_for(claim: SweepCheck, result: DesignSweepResult) -> dict:
@@ -204,16 +205,16 @@ def _pareto_within(claim: SweepCheck, result: DesignSweepResult, scenario):
             v = best[path].to_numpy()
             inside = (v >= lo) & (v <= hi)
             held.append("all" if inside.all() else "some" if inside.any() else "none")
-            spans.append(f"{_short(path)} {v.min():.4g}-{v.max():.4g} (expected {lo:g}-{hi:g}"
+            spans.append(f"{short(path)} {v.min():.4g}-{v.max():.4g} (expected {lo:g}-{hi:g}"
                          f"{'' if inside.all() else f', {np.count_nonzero(~inside)} outside'})")
         i_acc, i_dtl = int(frame["acc"].to_numpy().argmin()), int(frame["dtl"].to_numpy().argmin())
         ends = ", ".join(f"least {c} {frame[c].iloc[i]:.4g} at " +
-                         ", ".join(f"{_short(p)} = {frame[p].iloc[i]:.4g}" for p in claim.ranges)
+                         ", ".join(f"{short(p)} = {frame[p].iloc[i]:.4g}" for p in claim.ranges)
                          for c, i in (("acc", i_acc), ("dtl", i_dtl)))
         parts.append(f"{name}: {len(best)} of {len(frame)} designs are non-dominated, with " + "; ".join(spans)
                      + f" ({ends})")
     if not tables:
-        return "not checked", "no curve has two usable points", pd.DataFrame()
+        return Verdict.NOT_CHECKED, "no curve has two usable points", pd.DataFrame()
     return _verdict(held), "; ".join(parts) + ".", pd.concat(tables, ignore_index=True)
 
 
@@ -222,10 +223,10 @@ def _on_contour(claim: SweepCheck, result: DesignSweepResult, scenario):
     target = claim.target if claim.target is not None else spec.targets[0]
     row = evaluate_point(spec, dict(claim.at), scenario)
     miss = row["sws"] / target - 1.0
-    table = {**{_short(p): v for p, v in claim.at.items()}, "ACC (m/s^2)": row["acc"], "DTL (kN)": row["dtl"],
+    table = {**{short(p): v for p, v in claim.at.items()}, "ACC (m/s^2)": row["acc"], "DTL (kN)": row["dtl"],
              "SWS (m)": row["sws"], "target SWS (m)": target, "SWS vs target (%)": 100 * miss}
     if row["reason"]:  # e.g. an unstable closed loop: no SWS to compare
-        return "not reproduced", f"the design {_where(claim.at)}: {row['reason']}.", pd.DataFrame([table])
+        return Verdict.NOT_REPRODUCED, f"the design {_where(claim.at)}: {row['reason']}.", pd.DataFrame([table])
     why = (f"the design {_where(claim.at)} has SWS {row['sws']:.5g} m ({row['evaluated']}), {_pct(miss)} from the "
            f"contour's {target:g} m (allowed +-{100 * claim.rtol:g} %)")
     # the contour's own member at the design's axis values (interpolated along the curve axis)
@@ -235,17 +236,17 @@ def _on_contour(claim: SweepCheck, result: DesignSweepResult, scenario):
     frame = frame[_match(frame, others)].sort_values(axis) if axis in claim.at else frame.iloc[0:0]
     if len(frame) >= 2 and frame[axis].min() <= claim.at[axis] <= frame[axis].max():
         solved = float(np.exp(np.interp(np.log(claim.at[axis]), np.log(frame[axis]), np.log(frame[spec.solve]))))
-        table[f"contour {_short(spec.solve)} there"] = solved
-        why += (f"; the contour passes {_short(axis)} = {claim.at[axis]:g} at {_short(spec.solve)} = {solved:.4g} "
+        table[f"contour {short(spec.solve)} there"] = solved
+        why += (f"; the contour passes {short(axis)} = {claim.at[axis]:g} at {short(spec.solve)} = {solved:.4g} "
                 f"(the design's {claim.at[spec.solve]:g})")
-    verdict = "reproduced" if abs(miss) <= claim.rtol else "not reproduced"
+    verdict = Verdict.REPRODUCED if abs(miss) <= claim.rtol else Verdict.NOT_REPRODUCED
     return verdict, why + ".", pd.DataFrame([table])
 
 
 def _select(claim: SweepCheck, result: DesignSweepResult, scenario):
     curves = _curves_for(claim, result)
     if not curves:
-        return "not checked", f"no usable curve {claim.curve}", pd.DataFrame()
+        return Verdict.NOT_CHECKED, f"no usable curve {claim.curve}", pd.DataFrame()
     criterion = {"least_acc": "acc", "least_dtl": "dtl"}[claim.rule]
     rows, held = [], []
     for name, frame in curves.items():
@@ -257,7 +258,7 @@ def _select(claim: SweepCheck, result: DesignSweepResult, scenario):
         for label, pool in (("selected", candidates), ("unrestricted", frame)):
             best = pool.iloc[int(pool[criterion].to_numpy().argmin())]
             row = {"curve": name, "which": label,
-                   **{_short(p): best[p] for p in [*result.spec.axes, result.spec.solve] if p in best},
+                   **{short(p): best[p] for p in [*result.spec.axes, result.spec.solve] if p in best},
                    "ACC (m/s^2)": best["acc"], "DTL (kN)": best["dtl"], "SWS (m)": best["sws"]}
             for c in ("ACC", "DTL", "SWS"):
                 if c in claim.thesis:
@@ -265,7 +266,7 @@ def _select(claim: SweepCheck, result: DesignSweepResult, scenario):
                     row[f"vs thesis {c} (%)"] = 100 * (best[c.lower()] / claim.thesis[c] - 1.0)
             rows.append(row)
     if not rows:
-        return "not checked", "no candidate design within the ranges", pd.DataFrame()
+        return Verdict.NOT_CHECKED, "no candidate design within the ranges", pd.DataFrame()
     table = pd.DataFrame(rows)
     chosen = table[table["which"] == "selected"]
     for c in ("ACC", "DTL"):
@@ -273,7 +274,7 @@ def _select(claim: SweepCheck, result: DesignSweepResult, scenario):
             off = np.abs(chosen[f"vs thesis {c} (%)"].to_numpy()) / 100
             held.append("all" if (off <= claim.rtol).all() else "some" if (off <= claim.rtol).any() else "none")
     s = chosen.iloc[0]
-    restriction = (" among " + ", ".join(f"{_short(p)} {lo:g}-{hi:g}" for p, (lo, hi) in claim.ranges.items())
+    restriction = (" among " + ", ".join(f"{short(p)} {lo:g}-{hi:g}" for p, (lo, hi) in claim.ranges.items())
                    if claim.ranges else "")
     why = (f"{claim.rule.replace('_', ' ')} on {s['curve']}{restriction}: "
            + ", ".join(f"{k} = {s[k]:.4g}" for k in s.index if k not in ("curve", "which") and not k.startswith(
@@ -283,8 +284,8 @@ def _select(claim: SweepCheck, result: DesignSweepResult, scenario):
     free = table[table["which"] == "unrestricted"].iloc[0]
     if claim.ranges:
         why += (f"; without the restriction the least {criterion.upper()} is {free[criterion.upper() + (' (m/s^2)' if criterion == 'acc' else ' (kN)')]:.4g}"
-                f" at " + ", ".join(f"{_short(p)} = {free[_short(p)]:.4g}" for p in claim.ranges))
-    return _verdict(held) if held else "not checked", why + ".", table
+                f" at " + ", ".join(f"{short(p)} = {free[short(p)]:.4g}" for p in claim.ranges))
+    return _verdict(held) if held else Verdict.NOT_CHECKED, why + ".", table
 
 
 CHECKS = {

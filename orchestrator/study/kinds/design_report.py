@@ -1,5 +1,4 @@
-"""Files and report sections of grid, list and contour sweeps (``orchestrator.study.sweeps``),
-called by ``report``: ``<name>.csv`` (every point: its parameters, acc m/s^2, dtl kN,
+"""Files and report sections of grid, list and contour sweeps (``design_sweep``): ``<name>.csv`` (every point: its parameters, acc m/s^2, dtl kN,
 sws m, how evaluated, status, reason), ``<name>-lines.csv`` (a contour's lines of
 constant solved value), and ``<name>.png``: for a grid or list the criteria against
 the curve parameter (one line per curve, Fig 3.2's style) and ACC against DTL; for a
@@ -15,10 +14,12 @@ from matplotlib.figure import Figure
 import numpy as np
 import pandas as pd
 
-from orchestrator.analysis import contour, linear
-from orchestrator.study.sweeps import DERIVED, DesignSweepResult, _short
+from orchestrator.analysis import contour
+from orchestrator.report.markdown import table
+from orchestrator.study.kinds.common import short, unstable_count
+from orchestrator.study.kinds.design_spec import DERIVED, DesignSweepResult
 
-__all__ = ["write", "markdown", "unstable_count"]
+__all__ = ["write", "markdown"]
 
 UNITS = {"acc": "ACC, m/s$^2$", "dtl": "DTL, kN", "sws": "SWS, m"}
 #: Shown in thesis units on the plots (the CSV stays SI).
@@ -27,7 +28,7 @@ DISPLAY = {"Ks": (1e-3, "kN/m"), "Cs": (1e-3, "kNs/m"), "C_hard": (1e-3, "kNs/m"
 
 
 def _shown(path: str, value: float) -> str:
-    name = _short(path)
+    name = short(path)
     scale, unit = DISPLAY.get(name, (1.0, ""))
     return f"{name} = {value * scale:.3g}{' ' + unit if unit else ''}"
 
@@ -64,7 +65,7 @@ def _log(values) -> bool:
 
 
 def _scale(path):
-    return DISPLAY.get(_short(path), (1.0, ""))
+    return DISPLAY.get(short(path), (1.0, ""))
 
 
 def _plot_grid(result: DesignSweepResult, path: Path) -> None:
@@ -77,7 +78,7 @@ def _plot_grid(result: DesignSweepResult, path: Path) -> None:
     for ax, c in zip(axes.flat[:3], ("sws", "acc", "dtl")):
         for label, frame in curves.items():
             ax.plot(frame[x_path] * scale, frame[c], ".-", lw=1, label=label[len(spec.name) + 1:] if label.startswith(spec.name + ".") else spec.name)
-        ax.set_xlabel(f"{_short(x_path)}{', ' + unit if unit else ''}")
+        ax.set_xlabel(f"{short(x_path)}{', ' + unit if unit else ''}")
         ax.set_ylabel(UNITS[c])
         if _log(result.points[x_path]):
             ax.set_xscale("log")
@@ -92,7 +93,7 @@ def _plot_grid(result: DesignSweepResult, path: Path) -> None:
     ax.set_ylabel(UNITS["acc"])
     ax.grid(True, lw=0.3)
     if len(curves) <= 16:
-        axes.flat[0].legend(fontsize=7, title=", ".join(map(_short, spec.label_paths)) or None, title_fontsize=7)
+        axes.flat[0].legend(fontsize=7, title=", ".join(map(short, spec.label_paths)) or None, title_fontsize=7)
     left_out = int((result.points["reason"] != "").sum())
     fig.suptitle(f"sweep {spec.name}: {len(result.points)} points ({left_out} not used)", fontsize=10)
     fig.savefig(path, dpi=120)
@@ -143,11 +144,11 @@ def _plot_contour(result: DesignSweepResult, path: Path) -> None:
     ax.set_xlabel(UNITS["dtl"])
     ax.set_ylabel(UNITS["acc"])
     ax.grid(True, lw=0.3)
-    ax.legend(fontsize=8, title=f"equal SWS (numbers: {_short(axis)}{', ' + a_unit if a_unit else ''}); "
+    ax.legend(fontsize=8, title=f"equal SWS (numbers: {short(axis)}{', ' + a_unit if a_unit else ''}); "
                                 "open circles: non-dominated", title_fontsize=7)
     ax.set_title(f"{spec.name}: ACC against DTL at equal working space", fontsize=10)
-    side.set_xlabel(f"{_short(axis)}{', ' + a_unit if a_unit else ''}")
-    side.set_ylabel(f"{_short(solve)} solved{', ' + s_unit if s_unit else ''}")
+    side.set_xlabel(f"{short(axis)}{', ' + a_unit if a_unit else ''}")
+    side.set_ylabel(f"{short(solve)} solved{', ' + s_unit if s_unit else ''}")
     if _log(result.points[axis]):
         side.set_xscale("log")
     if _log(usable[solve]) and usable[solve].max() / usable[solve].min() > 20:
@@ -158,8 +159,6 @@ def _plot_contour(result: DesignSweepResult, path: Path) -> None:
 
 
 def markdown(result: DesignSweepResult) -> list[str]:
-    from orchestrator.report.write import _table  # noqa: PLC0415 - report imports this module
-
     spec = result.spec
     what = {"grid": "grid", "list": "list of cases", "contour": "equal-workspace contour"}[spec.kind]
     axes = "; ".join(f"`{p}` " + (f"{len(v)} values {min(v):.4g} ... {max(v):.4g}" if len(v) > 3 else
@@ -199,18 +198,14 @@ def markdown(result: DesignSweepResult) -> list[str]:
         for f in result.findings:
             if len(f.numbers):
                 lines += ["", f"Numbers behind `{f.claim.check}` ({f.claim.text[:60]}...):" if len(f.claim.text) > 60
-                          else f"Numbers behind `{f.claim.check}` ({f.claim.text}):", "", *_table(_trim(f.numbers))]
+                          else f"Numbers behind `{f.claim.check}` ({f.claim.text}):", "", *table(_trim(f.numbers))]
         lines.append("")
     shown = points[[c for c in _columns(result) if c in points and c not in ("key", "status")]]
-    shown = shown.rename(columns={c: _short(c) for c in shown.columns if "." in c})
+    shown = shown.rename(columns={c: short(c) for c in shown.columns if "." in c})
     lines += [f"Points (all {len(points)} in `{spec.name}.csv`):" if len(points) > 40 else "Points:", "",
-              *_table(_trim(shown.rename(columns={"acc": "ACC (m/s^2)", "dtl": "DTL (kN)", "sws": "SWS (m)"})))]
+              *table(_trim(shown.rename(columns={"acc": "ACC (m/s^2)", "dtl": "DTL (kN)", "sws": "SWS (m)"})))]
     return lines
 
-
-def unstable_count(reasons) -> int:
-    """How many of a sweep's points were set aside for an unstable closed loop (their reason says so)."""
-    return int(pd.Series(reasons, dtype=object).astype(str).str.contains(linear.UNSTABLE, regex=False).sum())
 
 
 def _trim(frame: pd.DataFrame, n: int = 40) -> pd.DataFrame:

@@ -1,262 +1,37 @@
-"""The [[sweeps]] tables of a scenario (orchestrator.study.scenario.load calls parse_sweep):
-each kind's keys checked against the schema, the FMUs and the scenario's systems, and
-returned as the kind's spec. Every mistake is one ConfigError line, as in
-orchestrator.study.scenario."""
+"""The [[sweeps]] tables of kind grid, list and contour: axes or cases over a system's
+parameters (derived ones too), the design weights and SWS targets, and their claims,
+each checked against the schema, the FMUs and the scenario's systems."""
 
 from __future__ import annotations
 
 import json
 import math
 
+from orchestrator.fmi.system import did_you_mean
 from orchestrator.study import values as read
-from orchestrator.control.models import LAWS
-from orchestrator.errors import ConfigError
-from orchestrator.study.scenario import (
-    DESIGNS,
-    RESERVED_NAMES,
-    ROAD_SET_BY_STUDY,
-    SCHEMA,
-    SWEEP_CLAIMS,
-    SWEEP_CONTROLLER_FMU,
-    SWEEP_KEYS,
-    SWEEP_KINDS,
-    WEIGHTS,
-    Claim,
-    PassiveSweepSpec,
-    PreviewDesignSpec,
-    SweepSpec,
-    SystemSpec,
-    WeightSweepSpec,
-    enum_name,
-    enum_value,
-    fmu_parameters,
-    parameter_defaults,
-    thesis_reference,
-)
-from orchestrator.study.sweeps import (
-    DERIVED,
-    SECTIONS as SWEEP_SECTIONS,
-    SWEEP_CHECKS,
-    DesignSweepSpec,
-    SweepCheck,
-)
-from orchestrator.fmi.system import check_parameter, did_you_mean, model_description
+from orchestrator.study.fmus import fmu_parameters
+from orchestrator.study.kinds.common import DESIGNS, WEIGHTS, base_system
+from orchestrator.study.kinds.design_spec import CHECKS, DERIVED, SECTIONS, DesignSweepSpec, SweepCheck
+from orchestrator.study.roads import ROAD_SET_BY_STUDY
+from orchestrator.study.spec import SystemSpec
+from orchestrator.study.thesis import thesis_reference
 
-__all__ = ["parse_sweep"]
+__all__ = ["parse", "CLAIM_KEYS"]
 
-
-def _claim(ctx, raw, path, laws) -> Claim:
-    read.keys(ctx, raw, SCHEMA["sweeps"][0]["claims"][0], path)
-    check = read.choice(ctx, read.get(ctx, raw, "check", path, what=f"one of {', '.join(SWEEP_CLAIMS)}"),
-                    f"{path}.check", tuple(SWEEP_CLAIMS))
-    missing = [law for law in SWEEP_CLAIMS[check] if law not in laws]
-    if missing:
-        raise ctx.error(f"{path}.check", check, f"compares {', '.join(SWEEP_CLAIMS[check])}: add "
-                                                f"{', '.join(map(json.dumps, missing))} to the sweep's laws")
-    text = read.string(ctx, read.get(ctx, raw, "text", path, what="the thesis's claim, as a sentence"), f"{path}.text")
-    gap = None
-    if check == "five_gain_lowest":
-        gap = read.get(ctx, raw, "expected_gap", path, what="[low, high], the range (a fraction, e.g. "
-                                                         "[-0.06, -0.04]) the claim puts the largest gap in")
-        if (not isinstance(gap, list) or len(gap) != 2
-                or any(isinstance(g, bool) or not isinstance(g, (int, float)) for g in gap) or not gap[0] < gap[1]):
-            raise ctx.error(f"{path}.expected_gap", gap, "[low, high] with low < high (fractions, e.g. "
-                                                         "[-0.06, -0.04] for about 5 % below) is required")
-        gap = (float(gap[0]), float(gap[1]))
-    elif "expected_gap" in raw:
-        raise ctx.error(f"{path}.expected_gap", raw["expected_gap"], "allowed only with check = \"five_gain_lowest\"")
-    return Claim(check=check, text=text, expected_gap=gap)
-
-
-def parse_sweep(ctx, raw, k, names, fmu_dir, road_fmu, road, systems):
-    path = f"sweeps[{k}]"
-    read.keys(ctx, raw, SCHEMA["sweeps"][0], path)
-    name = read.file_name(ctx, raw, path, names, "a name for the sweep (it names its plot)")
-    if name in RESERVED_NAMES or name.startswith(("psd_", "fv_", "switching_")):
-        raise ctx.error(f"{path}.name", name, f"taken by the report's own files ({', '.join(RESERVED_NAMES)}, "
-                                              "psd_*, fv_*, switching_*)")
-    if name in [n for s in systems for n in s.result_names]:
-        raise ctx.error(f"{path}.name", name, "taken by a system (claims refer to both by name)")
-    kind = read.choice(ctx, read.get(ctx, raw, "kind", path, what=f"one of {', '.join(SWEEP_KINDS)}"),
-                   f"{path}.kind", SWEEP_KINDS)
-    for key, value in raw.items():
-        if key not in SWEEP_KEYS[kind]:
-            raise ctx.error(f"{path}.{key}", value, f"not a key of kind = {json.dumps(kind)}; "
-                                                    f"its keys: {', '.join(SWEEP_KEYS[kind])}")
-    if kind == "passive_workspace":
-        return _passive_sweep(ctx, raw, path, name, systems)
-    if kind == "weights":
-        return _weight_sweep(ctx, raw, path, name, systems)
-    if kind == "preview_designs":
-        return _preview_designs(ctx, raw, path, name, road_fmu, road)
-    if kind in ("grid", "list", "contour"):
-        return _design_sweep(ctx, raw, path, name, kind, systems, road_fmu)
-
-    laws = read.get(ctx, raw, "laws", path, what=f"an array of control laws ({', '.join(LAWS)})")
-    if not isinstance(laws, list) or not laws:
-        raise ctx.error(f"{path}.laws", laws, f"a non-empty array of laws ({', '.join(map(json.dumps, LAWS))})")
-    for j, law in enumerate(laws):
-        read.choice(ctx, law, f"{path}.laws[{j}]", tuple(LAWS))
-    if len(set(laws)) != len(laws):
-        raise ctx.error(f"{path}.laws", laws, "each law at most once")
-
-    sws = read.positive(ctx, read.get(ctx, raw, "sws", path, what="the target rms working space in m"), f"{path}.sws",
-                    "a working space in m")
-    q1 = read.value_range(ctx, read.get(ctx, raw, "q1", path, what="[low, high], the range of the tyre-deflection weight"),
-                f"{path}.q1", "rho = 1")
-    points = read.points(ctx, raw, path, 25)
-    alpha = read.positive(ctx, raw.get("alpha", 0.005), f"{path}.alpha", "a filter coefficient in cycles/m")
-
-    road_values = {**parameter_defaults(road_fmu), **road}
-    if road_values["source"] == enum_value(road_fmu, "source", "file"):
-        raise ctx.error("road.source", "file", f"{path} evaluates the laws on a road spectrum: "
-                                               "a measured profile has none")
-    controller_fmu = fmu_dir / f"{SWEEP_CONTROLLER_FMU}.fmu"
-    if not controller_fmu.exists():
-        raise ConfigError(f"{ctx.file}: {path} needs {controller_fmu} (run `make fmus`)")
-
-    claims_raw = raw.get("claims", [])
-    if not isinstance(claims_raw, list):
-        raise ctx.error(f"{path}.claims", claims_raw, "an array of [[sweeps.claims]] tables is required")
-    claims = [_claim(ctx, c, f"{path}.claims[{j}]", laws) for j, c in enumerate(claims_raw)]
-    return SweepSpec(name=name, kind=kind, laws=tuple(laws), sws=sws, q1=q1,
-                     points=points, alpha=alpha, road_fmu=road_fmu, road_values=road_values,
-                     controller_fmu=controller_fmu, claims=claims)
-
-
-def _preview_designs(ctx, raw, path, name, road_fmu, road) -> PreviewDesignSpec:
-    from orchestrator.control.preview import APPROXIMATIONS, CURVE_LAWS  # noqa: PLC0415 (preview imports this module)
-
-    def weights(key, default):
-        value = raw.get(key, list(default))
-        if (not isinstance(value, list) or len(value) != 2
-                or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0 for v in value)):
-            raise ctx.error(f"{path}.{key}", value, "[q_tyre, q_suspension], two weights > 0 (thesis units, rho = 1)")
-        return float(value[0]), float(value[1])
-
-    approximations = raw.get("pade", ["standard-4", "thesis-4"])
-    if not isinstance(approximations, list) or not approximations:
-        raise ctx.error(f"{path}.pade", approximations, "a non-empty array of delay approximations, e.g. "
-                                                        '["standard-4", "thesis-4"]')
-    for j, text in enumerate(approximations):
-        read.choice(ctx, text, f"{path}.pade[{j}]", APPROXIMATIONS)
-    alpha = read.positive(ctx, raw.get("alpha", 0.005), f"{path}.alpha", "a filter coefficient in cycles/m")
-    road_values = {**parameter_defaults(road_fmu), **road}
-    if enum_name(road_fmu, "source", road_values["source"]) in ("file", "step"):
-        raise ctx.error("road.source", enum_name(road_fmu, "source", road_values["source"]),
-                        f"{path} evaluates the laws on a road spectrum: single_slope, two_slope or iso8608")
-    curve_keys = [key for key in ("q_tyre", "points", "curves") if key in raw]
-    if "sws" not in raw and curve_keys:
-        raise ctx.error(f"{path}.{curve_keys[0]}", raw[curve_keys[0]], "goes with sws (the rear working space of "
-                                                                        "the curves)")
-    sws, q_tyre, points, curves = None, (1000.0, 20000.0), 6, ()
-    if "sws" in raw:
-        sws = read.positive(ctx, raw["sws"], f"{path}.sws", "a working space in m")
-        q_tyre = read.value_range(ctx, raw.get("q_tyre", list(q_tyre)), f"{path}.q_tyre", "tyre-deflection weights, rho = 1")
-        points = read.points(ctx, raw, path, points)
-        curves = raw.get("curves", list(CURVE_LAWS))
-        if not isinstance(curves, list) or not curves or len(set(curves)) != len(curves):
-            raise ctx.error(f"{path}.curves", curves, f"a non-empty array of distinct laws ({', '.join(CURVE_LAWS)})")
-        for j, law in enumerate(curves):
-            read.choice(ctx, law, f"{path}.curves[{j}]", CURVE_LAWS)
-    return PreviewDesignSpec(name=name, kind="preview_designs", uncorrelated=weights("uncorrelated", (4700, 300)),
-                             correlated=weights("correlated", (5000, 400)), pade=tuple(approximations), alpha=alpha,
-                             road_fmu=road_fmu, road_values=road_values, sws=sws, q_tyre=q_tyre, points=points,
-                             curves=tuple(curves))
-
-
-def _base_system(ctx, raw, path, systems, what) -> SystemSpec:
-    """The system a sweep varies, named by its `system` key."""
-    name = read.string(ctx, read.get(ctx, raw, "system", path, what=what), f"{path}.system")
-    by_name = {s.name: s for s in systems}
-    if name not in by_name:
-        raise ctx.error(f"{path}.system", name, f"no such system{did_you_mean(name, by_name)}; "
-                                                f"systems: {', '.join(by_name)}")
-    return by_name[name]
-
-
-def _passive_sweep(ctx, raw, path, name, systems) -> PassiveSweepSpec:
-    base = _base_system(ctx, raw, path, systems, "the passive system whose spring is swept")
-    if (base.vehicle != "QuarterCarPassive" or base.controller is not None
-            or enum_name(base.vehicle_fmu, "damper", base.vehicle_values["damper"]) != "linear"):
-        raise ctx.error(f"{path}.system", base.name, "a QuarterCarPassive system with the linear damper and no "
-                                                     "controller is required (the curve is exact)")
-    if not base.periodic:
-        raise ctx.error(f"{path}.system", base.name, "its road is a measured profile, which has no spectrum "
-                                                     "for the exact curve")
-    ks = read.value_range(ctx, read.get(ctx, raw, "ks", path, what="[low, high], the spring range in N/m"), f"{path}.ks",
-                "N/m, swept log-evenly")
-    for value in ks:
-        try:
-            check_parameter(model_description(base.vehicle_fmu), "Ks", value)
-        except ConfigError as exc:
-            raise ctx.error(f"{path}.ks", raw["ks"], str(exc)) from None
-    sws = read.positive(ctx, read.get(ctx, raw, "sws", path, what="the target rms working space in m"), f"{path}.sws",
-                    "a working space in m")
-    return PassiveSweepSpec(name=name, kind="passive_workspace", system=base, ks=ks,
-                            points=read.points(ctx, raw, path, 9), sws=sws)
-
-
-def _weight_sweep(ctx, raw, path, name, systems) -> WeightSweepSpec:
-    design = read.choice(ctx, read.get(ctx, raw, "design", path, what=f"one of {', '.join(DESIGNS)}"), f"{path}.design",
-                     tuple(DESIGNS))
-    base = _base_system(ctx, raw, path, systems, f"the system whose {DESIGNS[design]} controller gets the gains")
-    if base.controller != DESIGNS[design]:
-        raise ctx.error(f"{path}.system", base.name, f"design = {json.dumps(design)} gives gains to a "
-                                                     f"{DESIGNS[design]} controller; this system's controller is "
-                                                     f"{base.controller or 'none'}")
-    if design == "active" and (base.vehicle_values.get("Ks") or base.vehicle_values.get("Cs")):
-        raise ctx.error(f"{path}.system", base.name, "the active design model is the chapter-4 car with no "
-                                                     "spring or damper: its Ks and Cs must be 0")
-    sws = None
-    if "sws" in raw:
-        sws = read.positive(ctx, raw["sws"], f"{path}.sws", "a working space in m")
-        if "q2" in raw:
-            raise ctx.error(f"{path}.q2", raw["q2"], "q2 is solved for the sws target: give sws or q2, not both")
-
-    weights, swept = {}, []
-    for weight, default in WEIGHTS.items():
-        key = f"{path}.{weight}"
-        value = raw.get(weight, default)
-        if isinstance(value, list):
-            swept.append((weight, read.value_range(ctx, value, key, "the weight swept, log-evenly")))
-            continue
-        value = read.number(ctx, value, key, "a weight (a number, or [low, high] for the weight swept)")
-        if value < 0 or (weight == "rho" and value == 0):
-            raise ctx.error(key, value, "a weight >= 0 is required" if weight != "rho" else "rho > 0 is required")
-        weights[weight] = value
-    if len(swept) != 1:
-        raise ctx.error(path, {w: raw.get(w) for w in WEIGHTS if w in raw},
-                        "exactly one of q1, q2, q3, rho must be a range [low, high] (the weight swept)")
-    vary, values = swept[0]
-    if sws is not None:
-        weights.pop("q2")
-    if design != "spring":
-        if vary == "q3" or weights["q3"] != 0:
-            raise ctx.error(f"{path}.q3", raw["q3"], "the body-acceleration weight q3 belongs to "
-                                                     "design = \"spring\" (eqs 5.4-5.10) only")
-        weights.pop("q3")
-    alpha = read.positive(ctx, raw.get("alpha", 0.005), f"{path}.alpha", "a filter coefficient in cycles/m")
-    return WeightSweepSpec(name=name, kind="weights", system=base, design=design, weights=weights, vary=vary,
-                           values=values, points=read.points(ctx, raw, path, 5), sws=sws, alpha=alpha)
-
-
-# ------------------------------------- grid, list and contour sweeps (orchestrator.study.sweeps)
-
-#: Keys of a grid/list/contour sweep's [[sweeps.claims]] and the checks (sweeps.SWEEP_CHECKS) that take each.
-DESIGN_CLAIM_KEYS = {
+#: Keys of a grid/list/contour sweep's [[sweeps.claims]] and the checks (sweeps.CHECKS) that take each.
+CLAIM_KEYS = {
     "check": (), "text": (), "at": ("change", "on_contour"), "reference": ("change",), "acc": ("change",),
     "dtl": ("change",), "mode": ("change",), "ranges": ("pareto_within", "select"), "rtol": ("on_contour", "select"),
     "parameter": ("monotone", "largest_gain"), "sense": ("monotone",), "criterion": ("monotone",),
     "rule": ("select",), "curve": ("pareto_within", "select"), "thesis": ("select",), "sws": ("on_contour",),
 }
 
-
-def _design_sweep(ctx, raw, path, name, kind, systems, road_fmu) -> DesignSweepSpec:
+def parse(ctx, raw, path: str, name: str, kind: str, scope) -> DesignSweepSpec:
     """A grid (axes, Cartesian), list (cases) or contour (axes, solve, range, sws) sweep of one system."""
+    systems = scope.systems
     import itertools
 
-    base = _base_system(ctx, raw, path, systems, "the system whose parameters are swept")
+    base = base_system(ctx, raw, path, systems, "the system whose parameters are swept")
     if base.ends != ("",):
         raise ctx.error(f"{path}.system", base.name, "a quarter car is required (a half car has two ends' criteria)")
     design = None
@@ -350,7 +125,6 @@ def _design_sweep(ctx, raw, path, name, kind, systems, road_fmu) -> DesignSweepS
     spec.claims = [_design_claim(ctx, c, f"{path}.claims[{j}]", spec) for j, c in enumerate(claims_raw)]
     return spec
 
-
 def _axis_values(ctx, spec, where) -> list:
     """An axis: an array of values, or { from, to, points, spacing }."""
     if isinstance(spec, list):
@@ -373,7 +147,6 @@ def _axis_values(ctx, spec, where) -> list:
     values = np.geomspace(start, stop, points) if spacing == "log" else np.linspace(start, stop, points)
     return [float(v) for v in values]
 
-
 def _design_weight(ctx, key, value, where, design) -> float:
     if key not in WEIGHTS:
         raise ctx.error(where, value, f"unknown weight{did_you_mean(key, WEIGHTS)}; weights: {', '.join(WEIGHTS)}")
@@ -384,11 +157,10 @@ def _design_weight(ctx, key, value, where, design) -> float:
         raise ctx.error(where, value, "the body-acceleration weight q3 belongs to design = \"spring\" only")
     return value
 
-
 def _sweep_value(ctx, parameter, value, where, base: SystemSpec, design):
     """One value of a swept parameter, checked against what it sets (the FMU's bounds, a weight's rule)."""
-    if not isinstance(parameter, str) or "." not in parameter or parameter.split(".", 1)[0] not in SWEEP_SECTIONS:
-        raise ctx.error(where, parameter, f"a parameter path: {', '.join(s + '.NAME' for s in SWEEP_SECTIONS)} "
+    if not isinstance(parameter, str) or "." not in parameter or parameter.split(".", 1)[0] not in SECTIONS:
+        raise ctx.error(where, parameter, f"a parameter path: {', '.join(s + '.NAME' for s in SECTIONS)} "
                                           f"or one of {', '.join(DERIVED)}")
     section, key = parameter.split(".", 1)
     if section == "controller_parameters" and base.controller_fmu is None:
@@ -417,7 +189,6 @@ def _sweep_value(ctx, parameter, value, where, base: SystemSpec, design):
     checked = fmu_parameters(ctx, {key: value}, fmu, where.rsplit(".", 1)[0] if where.endswith(key) else where)
     return checked[key]
 
-
 def _derived_order(ctx, paths, where):
     """A derived parameter and what it sets cannot both be swept (which would win?)."""
     sets = {"parameters.d": "parameters.Cs", "controller_parameters.soft_ratio": "controller_parameters.C_soft"}
@@ -425,14 +196,13 @@ def _derived_order(ctx, paths, where):
         if derived in paths and target in paths:
             raise ctx.error(where, list(paths), f"{derived} sets {target}: sweep one of them, not both")
 
-
 def _design_claim(ctx, raw, path, spec: DesignSweepSpec) -> SweepCheck:
-    read.keys(ctx, raw, DESIGN_CLAIM_KEYS, path)
-    kinds = [c for c, k in SWEEP_CHECKS.items() if spec.kind in k]
+    read.keys(ctx, raw, CLAIM_KEYS, path)
+    kinds = [c for c, k in CHECKS.items() if spec.kind in k]
     check = read.choice(ctx, read.get(ctx, raw, "check", path, what=f"one of {', '.join(kinds)}"), f"{path}.check",
                     tuple(kinds))
     for key, value in raw.items():
-        if DESIGN_CLAIM_KEYS[key] and check not in DESIGN_CLAIM_KEYS[key]:
+        if CLAIM_KEYS[key] and check not in CLAIM_KEYS[key]:
             raise ctx.error(f"{path}.{key}", value, f"not a key of check = {json.dumps(check)}")
     text = read.string(ctx, read.get(ctx, raw, "text", path, what="the thesis's claim, as a sentence"), f"{path}.text")
     known = list(spec.axes) + ([spec.solve] if spec.solve else [])

@@ -9,41 +9,40 @@ index: ``systems[1].parameters.Cs_rebound``.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import re
 import tomllib
-from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 
+from orchestrator.analysis import road_spectra
+from orchestrator.analysis.spectra import DEFAULT_BAND
+from orchestrator.analysis.weighting import WEIGHTINGS
 from orchestrator.errors import ConfigError
 from orchestrator.fmi.master import MODES
-from orchestrator.analysis.spectra import DEFAULT_BAND
-from orchestrator.fmi.system import (
-    Component,
-    Connection,
-    System,
-    did_you_mean,
-    check_parameter,
-    model_description,
-)
-from orchestrator.analysis.weighting import WEIGHTINGS
-from orchestrator.analysis import road_spectra
+from orchestrator.fmi.system import Connection, check_parameter, did_you_mean, model_description
+from orchestrator.fmi.variables import enum_name, parameter_defaults
+from orchestrator.study.kinds import registry as kinds
 from orchestrator.study import values as read
-from orchestrator.study.sweeps import DesignSweepSpec
+from orchestrator.study.fmus import FMU_DIR, ROAD_FMU, controller_connections, fmu_names, fmu_parameters, vehicle_ends
+from orchestrator.study.kinds.common import CLAIM_KEYS, Scope
+from orchestrator.study.roads import ROAD_SET_BY_STUDY, one_period
+from orchestrator.study.spec import (
+    ANALYSIS_KINDS,
+    CRITERIA_OUTPUTS,
+    HALF_CAR_ENDS,
+    WIRINGS,
+    Analysis,
+    Comparison,
+    ResponseClaim,
+    Scenario,
+    Simulation,
+    SystemSpec,
+    Target,
+)
+from orchestrator.study.thesis import THESIS_KEYS, thesis_reference
 
-__all__ = [
-    "Scenario", "SystemSpec", "Simulation", "Analysis", "Thesis", "SweepSpec", "PassiveSweepSpec", "WeightSweepSpec",
-    "Claim", "SWEEP_CLAIMS", "Comparison", "Target", "DESIGNS", "WEIGHTS",
-    "load", "parse_override", "one_period", "thesis_tables", "enum_value", "enum_name", "parameter_defaults", "FMU_DIR", "CRITERIA_OUTPUTS", "CRITERIA",
-    "HALF_CAR_ENDS", "criteria_outputs", "vehicle_ends", "ANALYSIS_KINDS", "ResponseClaim", "PreviewDesignSpec",
-]
-
-#: Where `make fmus` puts the FMUs.
-FMU_DIR = Path(__file__).resolve().parents[2] / "fmus"
-ROAD_FMU = "Road"
+__all__ = ["load", "parse_override", "SCHEMA", "DEFLECTION_MARGIN", "RESERVED_NAMES"]
 
 #: A vehicle FMU stops the run when a deflection passes its deflection_limit (a diverging response);
 #: where the road makes its 10 m default too tight, the loader sets it to this many times the road's
@@ -51,112 +50,16 @@ ROAD_FMU = "Road"
 #: bound within a few e-folding times.
 DEFLECTION_MARGIN = 10.0
 
-#: The criteria (units: ACC m/s^2, DTL kN, SWS m).
-CRITERIA = ("ACC", "DTL", "SWS")
-#: The ends of a half car; a quarter car has one end, "".
-HALF_CAR_ENDS = ("front", "rear")
-
-
-def criteria_outputs(end: str = "") -> dict[str, str]:
-    """The vehicle output each criterion is computed from, at one end of a half car
-    ("front", "rear") or of a quarter car ("")."""
-    prefix = f"car.{end}_" if end else "car."
-    return {"ACC": f"{prefix}body_acceleration", "DTL": f"{prefix}tyre_load", "SWS": f"{prefix}suspension_deflection"}
-
-
-CRITERIA_OUTPUTS = criteria_outputs()
-
-#: Named standard wirings. quarter_car: the road under a single (front) wheel.
-#: half_car: the road's front and rear tracks under the two wheels (the rear
-#: exactly delayed by wheelbase / V; the loader sets the road's wheelbase to
-#: the car's a + b). controlled_*: that, and a controller `ctrl` whose inputs
-#: are fed by the car's outputs of the same names (its road_height by the
-#: road) and whose outputs feed the car's inputs of the same names
-#: (force_demand, damping_demand, ...): see `controller_connections`.
-_QUARTER_CAR_ROAD = [("road.front_height", "car.road_height"), ("road.front_velocity", "car.road_velocity")]
-_HALF_CAR_ROAD = [("road.front_height", "car.front_road_height"), ("road.front_velocity", "car.front_road_velocity"),
-                  ("road.rear_height", "car.rear_road_height"), ("road.rear_velocity", "car.rear_road_velocity")]
-WIRINGS = {
-    "quarter_car": _QUARTER_CAR_ROAD,
-    "controlled_quarter_car": _QUARTER_CAR_ROAD,
-    "half_car": _HALF_CAR_ROAD,
-    "controlled_half_car": _HALF_CAR_ROAD,
-}
-
-
-def vehicle_ends(vehicle_fmu: Path) -> tuple[str, ...]:
-    """("front", "rear") for a half car (it has both ends' criteria outputs), else ("",)."""
-    outputs = {v.name for v in model_description(vehicle_fmu).modelVariables if v.causality == "output"}
-    half = all(out.removeprefix("car.") in outputs for end in HALF_CAR_ENDS for out in criteria_outputs(end).values())
-    return HALF_CAR_ENDS if half else ("",)
-
-
-def controller_connections(vehicle_fmu: Path, controller_fmu: Path) -> list[tuple[str, str]]:
-    """Connect a controller to a car by variable names: car outputs to the controller's
-    inputs of the same name, the controller's outputs to the car's inputs of the same name."""
-    car = {v.name: v.causality for v in model_description(vehicle_fmu).modelVariables}
-    pairs = []
-    for v in model_description(controller_fmu).modelVariables:
-        if v.causality == "input":
-            source = "road.front_height" if v.name == "road_height" else f"car.{v.name}"
-            pairs.append((source, f"ctrl.{v.name}"))
-        elif v.causality == "output" and car.get(v.name) == "input":
-            pairs.append((f"ctrl.{v.name}", f"car.{v.name}"))
-    return pairs
-
-
 CI_METHODS = ("batch_means", "seeds")
 
-#: Sweeps a scenario can run, each with the keys it takes. equal_workspace:
-#: Fig 4.3's comparison of the chapter-4 laws at equal SWS
-#: (orchestrator.control.sweep); passive_workspace: a passive car with its
-#: spring swept and its damper solved for equal SWS (Fig 5.5's passive curve);
-#: weights: a system's controller redesigned for each value of one design
-#: weight (Figs 5.5 and 9.2), evaluated exactly where the loop is linear and
-#: co-simulated otherwise, optionally with q2 solved for equal SWS.
-SWEEP_KEYS = {
-    "equal_workspace": ("name", "kind", "laws", "sws", "q1", "points", "alpha", "claims"),
-    "passive_workspace": ("name", "kind", "system", "ks", "points", "sws"),
-    "weights": ("name", "kind", "system", "design", "q1", "q2", "q3", "rho", "points", "sws", "alpha"),
-    "preview_designs": ("name", "kind", "uncorrelated", "correlated", "pade", "alpha", "sws", "q_tyre", "points",
-                        "curves"),
-    # design studies at scale (orchestrator.study.sweeps): any parameter of a system, on a pool or Dask, stored point by point
-    "grid": ("name", "kind", "system", "axes", "curve", "design", "weights", "alpha", "sws_limit", "claims"),
-    "list": ("name", "kind", "system", "cases", "design", "weights", "alpha", "claims"),
-    "contour": ("name", "kind", "system", "axes", "curve", "solve", "range", "sws", "lines", "design", "weights",
-                "alpha", "claims"),
-}
-SWEEP_KINDS = tuple(SWEEP_KEYS)
-#: Designs of a weights sweep and the controller each gives gains to:
-#: "active" the limited-state law of the chapter-4 active car (eq 4.29),
-#: "spring" the continuously variable damper's law designed with its spring
-#: (eqs 5.4-5.10), "active_minus_spring" the active law less the spring (eq 5.11).
-DESIGNS = {"active": "StateFeedback", "spring": "ClippedOptimal", "active_minus_spring": "ClippedOptimal"}
-#: Weights of the designs' index (thesis units, eqs 4.11 and 5.8) and their defaults.
-WEIGHTS = {"q1": 0.0, "q2": 0.0, "q3": 0.0, "rho": 1.0}
-#: Thesis claims about an equal-workspace sweep that study.py can check, and
-#: the laws each check compares (they must be among the sweep's laws).
-SWEEP_CLAIMS = {
-    "five_gain_lowest": ("full", "thompson"),
-    "suboptimal_meets_full_state": ("suboptimal", "thompson"),
-    "limited_loses_less_than_suboptimal": ("limited", "suboptimal", "thompson"),
-}
-#: The controller whose parameter bounds decide whether a swept design is realisable.
-SWEEP_CONTROLLER_FMU = "StateFeedback"
 #: File names the report writes itself, so a sweep (whose name names its files) must not take them.
 RESERVED_NAMES = ("metrics", "report", "timeseries", "curves", "acc_dtl")
-
-#: Road parameters the study sets itself, so a scenario must not.
-ROAD_SET_BY_STUDY = {
-    "seed": "set from simulation.seeds",
-    "length": "set by the study to V x simulation.duration, so the record is exactly one profile period",
-}
 
 # The schema: a dict is a table with exactly these keys, None a value, PARAMETERS
 # a table of FMU parameters (its keys are checked against the FMU), a one-item
 # list an array of such tables. Both validation and `--set` walk it.
 PARAMETERS = "parameters"
-THESIS_KEYS = ("ACC", "DTL", "SWS", "source", "conditions")
+
 SCHEMA = {
     "title": None,
     "notes": None,
@@ -170,340 +73,32 @@ SCHEMA = {
         "thesis": dict.fromkeys(THESIS_KEYS),
     }],
     "sweeps": [{
-        **dict.fromkeys(key for keys in SWEEP_KEYS.values() for key in keys if key != "claims"),
-        "claims": [dict.fromkeys(("check", "text", "expected_gap"))],
+        **dict.fromkeys(key for keys in kinds.KINDS.values() for key in keys if key != "claims"),
+        "claims": [dict.fromkeys(CLAIM_KEYS)],
     }],
     "claims": [dict.fromkeys(("text", "subject", "reference", "acc", "dtl", "signals", "window", "ratio"))],
 }
 
 
+def _sweep(ctx, raw, k, names, scope: Scope):
+    """A [[sweeps]] table: its name and kind checked here, the rest by its kind (orchestrator.study.kinds)."""
+    systems = scope.systems
+    path = f"sweeps[{k}]"
+    read.keys(ctx, raw, SCHEMA["sweeps"][0], path)
+    name = read.file_name(ctx, raw, path, names, "a name for the sweep (it names its plot)")
+    if name in RESERVED_NAMES or name.startswith(("psd_", "fv_", "switching_")):
+        raise ctx.error(f"{path}.name", name, f"taken by the report's own files ({', '.join(RESERVED_NAMES)}, "
+                                              "psd_*, fv_*, switching_*)")
+    if name in [n for s in systems for n in s.result_names]:
+        raise ctx.error(f"{path}.name", name, "taken by a system (claims refer to both by name)")
+    kind = read.choice(ctx, read.get(ctx, raw, "kind", path, what=f"one of {', '.join(tuple(kinds.KINDS))}"),
+                   f"{path}.kind", tuple(kinds.KINDS))
+    for key, value in raw.items():
+        if key not in kinds.KINDS[kind]:
+            raise ctx.error(f"{path}.{key}", value, f"not a key of kind = {json.dumps(kind)}; "
+                                                    f"its keys: {', '.join(kinds.KINDS[kind])}")
+    return kinds.module(kind).parse(ctx, raw, path, name, kind, scope)
 
-# ----------------------------------------------------------------- dataclasses
-
-@dataclass(frozen=True)
-class Thesis:
-    """Reference values quoted from the thesis: ACC m/s^2, DTL kN, SWS m."""
-
-    source: str
-    values: dict[str, float]
-    conditions: str = ""
-    key: str = ""  # the thesis_tables.toml entry, when referred to by key
-
-
-@dataclass(frozen=True)
-class Simulation:
-    duration: float  # recorded seconds per seed
-    warmup: float    # discarded seconds before the record
-    step: float      # communication step, s
-    seeds: tuple[int, ...]
-    mode: str
-
-    @property
-    def stop_time(self) -> float:
-        return self.warmup + self.duration
-
-    @property
-    def samples(self) -> int:
-        """Samples in one record (the row at the stop time would repeat the first)."""
-        return round(self.duration / self.step)
-
-
-@dataclass(frozen=True)
-class Analysis:
-    weighting: str
-    band: tuple[float, float]
-    ci: str
-    batches: int
-    confidence: float
-    kind: str = "spectra"            # ANALYSIS_KINDS
-    signals: tuple[str, ...] = ()    # response: the recorded time histories, "car.output"
-
-
-#: spectra: criteria with intervals from random-road records; response: the
-#: time histories `signals` after a deterministic event (a step in the road),
-#: plotted with time measured from the front wheel's contact.
-ANALYSIS_KINDS = ("spectra", "response")
-
-
-@dataclass(frozen=True)
-class ResponseClaim:
-    """A thesis claim about a response: over `window` (s after the front wheel meets
-    the step) the subject's largest excursion of each signal is at least `ratio`
-    times the reference's."""
-    text: str
-    subject: str
-    reference: str
-    signals: tuple[str, ...]
-    window: tuple[float, float]
-    ratio: float
-
-
-@dataclass
-class SystemSpec:
-    """One system of a scenario: the road and the vehicle, wired."""
-
-    name: str
-    vehicle: str
-    vehicle_fmu: Path
-    road_fmu: Path
-    vehicle_parameters: dict   # as set on the vehicle FMU (enumeration names resolved)
-    road_parameters: dict      # as set on the Road FMU, without the seed
-    vehicle_values: dict       # every vehicle parameter: FMU defaults updated with the above
-    road_values: dict          # every road parameter, likewise
-    connections: list[Connection]
-    periodic: bool             # the record is exactly one period of a generated road
-    thesis: Thesis | None = None
-    adjustments: list[str] = field(default_factory=list)  # what the loader changed, for the report
-    controller: str | None = None          # the controller FMU's name, instantiated as `ctrl`
-    controller_fmu: Path | None = None
-    controller_parameters: dict = field(default_factory=dict)
-    controller_values: dict = field(default_factory=dict)  # FMU defaults updated with the above
-    ends: tuple[str, ...] = ("",)          # the vehicle's ends whose criteria are reported (HALF_CAR_ENDS or "")
-
-    def at(self, end: str) -> "SystemSpec":
-        """The system as reported at one of its ends: a half car's result at its
-        rear is named `name-rear`; a quarter car's one end "" is the system itself."""
-        return self if end == "" else dataclasses.replace(self, name=f"{self.name}-{end}", ends=(end,))
-
-    @property
-    def result_names(self) -> list[str]:
-        """The names its results go by in reports and claims."""
-        return [self.at(end).name for end in self.ends]
-
-    def build(self, seed: int) -> System:
-        components = [Component("road", self.road_fmu, {**self.road_parameters, "seed": seed}),
-                      Component("car", self.vehicle_fmu, dict(self.vehicle_parameters))]
-        if self.controller_fmu is not None:
-            components.append(Component("ctrl", self.controller_fmu, dict(self.controller_parameters)))
-        return System(components=components, connections=list(self.connections))
-
-
-@dataclass(frozen=True)
-class Claim:
-    """A claim of the thesis about a sweep, and the check (SWEEP_CLAIMS) that tests it."""
-
-    check: str
-    text: str
-    expected_gap: tuple[float, float] | None = None  # five_gain_lowest: range of its largest ACC gap, fraction
-
-
-@dataclass
-class SweepSpec:
-    """An equal-workspace comparison of control laws (Fig 4.3), designed and
-    evaluated in the frequency domain on the scenario's road."""
-
-    name: str
-    kind: str
-    laws: tuple[str, ...]
-    sws: float                  # target rms suspension working space, m
-    q1: tuple[float, float]     # range of the tyre-deflection weight (rho = 1), swept log-evenly
-    points: int
-    alpha: float                # filter coefficient of the filtered white-noise design road, cycles/m
-    road_fmu: Path
-    road_values: dict           # every road parameter: the evaluation spectrum and V
-    controller_fmu: Path        # StateFeedback: its bounds tell a realisable design
-    claims: list[Claim]
-
-
-@dataclass
-class PassiveSweepSpec:
-    """A passive car's curve at equal workspace (Fig 5.5): its spring Ks
-    log-spaced over `ks`, its damper Cs solved so that the exact SWS is `sws`
-    (SWS falls as Cs rises); ACC and DTL exact in the frequency domain."""
-
-    name: str
-    kind: str
-    system: SystemSpec          # the linear passive car whose Ks and Cs are changed
-    ks: tuple[float, float]     # N/m
-    points: int
-    sws: float                  # m
-
-
-@dataclass
-class WeightSweepSpec:
-    """A system whose controller is redesigned (DESIGNS) for each of `points`
-    log-spaced values of one weight over `values`, the others fixed; with `sws`,
-    q2 is solved for each point so that the system's SWS is `sws`."""
-
-    name: str
-    kind: str
-    system: SystemSpec          # the base system: its car, valve and road; its controller gets the gains
-    design: str                 # a key of DESIGNS
-    weights: dict[str, float]   # the fixed weights, thesis units (q2 absent when it is solved)
-    vary: str                   # the weight swept
-    values: tuple[float, float]
-    points: int
-    sws: float | None           # m, or None: no SWS target
-    alpha: float                # filter coefficient of the filtered white-noise design road, cycles/m
-
-
-@dataclass
-class PreviewDesignSpec:
-    """Chapter 7's active half-car laws (orchestrator.control.preview): the thesis's K_AU and K_AC,
-    an uncorrelated design, correlated designs on Pade models and the exact-delay design,
-    all evaluated with the exact delay on the scenario's road."""
-    name: str
-    kind: str
-    uncorrelated: tuple[float, float]   # (tyre, suspension) weights, thesis units, rho = 1
-    correlated: tuple[float, float]
-    pade: tuple[str, ...]               # preview.APPROXIMATIONS
-    alpha: float                        # cycles/m, filtered white-noise design road
-    road_fmu: Path
-    road_values: dict
-    sws: float | None = None            # m: Fig 7.2's curves at this rear working space (None: no curves)
-    q_tyre: tuple[float, float] = (1000.0, 20000.0)   # their tyre weights, log-spaced over `points`
-    points: int = 6
-    curves: tuple[str, ...] = ()        # preview.CURVE_LAWS drawn
-
-    @property
-    def laws(self) -> tuple[str, ...]:
-        """The curves a claim can name (sweep.law)."""
-        return self.curves if self.sws is not None else ()
-
-
-@dataclass(frozen=True)
-class Target:
-    """What a comparison refers to: one system (a point), several systems (a
-    curve through their points, in the order given) or one curve of a sweep."""
-
-    label: str                  # as written in the scenario
-    systems: tuple[str, ...] = ()
-    sweep: str | None = None
-    curve: str | None = None    # an equal_workspace sweep's law; None for the one curve of other sweeps
-
-    @property
-    def is_point(self) -> bool:
-        return len(self.systems) == 1
-
-
-@dataclass(frozen=True)
-class Comparison:
-    """A thesis claim comparing a subject with a reference: the expected relative
-    change of ACC (at equal DTL where either is a curve) and of DTL (two systems only),
-    each as a range of fractions."""
-
-    text: str
-    subject: Target
-    reference: Target
-    acc: tuple[float, float] | None
-    dtl: tuple[float, float] | None
-
-
-@dataclass
-class Scenario:
-    path: Path
-    title: str
-    notes: list[str]
-    road: dict                 # the scenario-wide [road] table as given
-    simulation: Simulation
-    analysis: Analysis
-    timeseries: bool
-    systems: list[SystemSpec]
-    overrides: list[str] = field(default_factory=list)  # the --set arguments applied
-    sweeps: list[SweepSpec | PassiveSweepSpec | WeightSweepSpec | PreviewDesignSpec] = field(default_factory=list)
-    reference: str | None = None  # [report] reference: the system every PSD plot is overlaid with
-    claims: list[Comparison] = field(default_factory=list)
-
-
-# ----------------------------------------------------------------- FMU values
-
-def _typed(var, text):
-    if var.type == "Real":
-        return float(text)
-    if var.type in ("Integer", "Enumeration"):
-        return int(text)
-    if var.type == "Boolean":
-        return text in ("true", "1", True)
-    return "" if text is None else str(text)
-
-
-def parameter_defaults(fmu: Path) -> dict:
-    """Every parameter of an FMU with its declared start value."""
-    md = model_description(fmu)
-    return {v.name: _typed(v, v.start) for v in md.modelVariables
-            if v.causality == "parameter" and v.start is not None}
-
-
-def fmu_parameters(ctx, table, fmu, path, reserved=None) -> dict:
-    """Check a table of FMU parameters; enumeration items may be given by name."""
-    if not isinstance(table, dict):
-        raise ctx.error(path, table, f"a table of {fmu.stem} FMU parameters is required")
-    md = model_description(fmu)
-    variables = {v.name: v for v in md.modelVariables}
-    checked = {}
-    for name, value in table.items():
-        key = read.join(path, name)
-        if reserved and name in reserved:
-            raise ctx.error(key, value, f"not allowed here: {reserved[name]}")
-        var = variables.get(name)
-        if var is not None and var.type == "Enumeration" and isinstance(value, str):
-            items = _enum_items(fmu, name)
-            if value not in items:
-                raise ctx.error(key, value, f"allowed: {', '.join(f'{n!r} ({v})' for n, v in items.items())}"
-                                            f"{did_you_mean(value, items)}")
-            value = items[value]
-        try:
-            check_parameter(md, name, value)
-        except ConfigError as exc:
-            raise ctx.error(key, value, str(exc)) from None
-        checked[name] = value
-    return checked
-
-
-def _enum_items(fmu, name) -> dict[str, int]:
-    var = next(v for v in model_description(fmu).modelVariables if v.name == name)
-    return {i.name: int(i.value) for i in var.declaredType.items}
-
-
-def enum_value(fmu, name, item) -> int:
-    """The integer value of enumeration item `item` of parameter `name`."""
-    return _enum_items(fmu, name)[item]
-
-
-def enum_name(fmu, name, value) -> str:
-    """The item name of enumeration parameter `name`'s integer `value`."""
-    return {v: n for n, v in _enum_items(fmu, name).items()}[value]
-
-
-# ------------------------------------------------------------ thesis values
-
-def thesis_tables() -> dict:
-    """The thesis reference values shipped with the package, by key."""
-    text = resources.files("orchestrator").joinpath("data/thesis_tables.toml").read_text(encoding="utf-8")
-    return tomllib.loads(text)
-
-
-def thesis_reference(ctx, value, path) -> Thesis:
-    key = ""
-    if isinstance(value, str):
-        tables = thesis_tables()
-        if value not in tables:
-            raise ctx.error(path, value, f"no such thesis table entry{did_you_mean(value, tables)}; "
-                                         f"entries: {', '.join(tables)}")
-        key, value = value, tables[value]
-        ctx = read.Context("orchestrator/data/thesis_tables.toml")
-        path = json.dumps(key)
-    if not isinstance(value, dict):
-        raise ctx.error(path, value, "a table { ACC, DTL, SWS, source } or the key of a thesis table entry "
-                                     f"({', '.join(thesis_tables())}) is required")
-    read.keys(ctx, value, SCHEMA["systems"][0]["thesis"], path)
-    values = {}
-    for name in CRITERIA:
-        if name in value:
-            values[name] = read.number(ctx, value[name], read.join(path, name), "a number > 0")
-            if values[name] <= 0:
-                raise ctx.error(read.join(path, name), value[name], "a number > 0 is required")
-    if not values:
-        raise ctx.error(path, value, f"give at least one of {', '.join(CRITERIA)} (units m/s^2, kN, m)")
-    source = read.string(ctx, read.get(ctx, value, "source", path, what="the thesis table it comes from"),
-                     read.join(path, "source"))
-    conditions = value.get("conditions", "")
-    if not isinstance(conditions, str):
-        raise ctx.error(read.join(path, "conditions"), conditions, "a string is required")
-    return Thesis(source=source, values=values, conditions=conditions, key=key)
-
-
-# ------------------------------------------------------------------ sections
 
 def _simulation(ctx, raw, road_fmu) -> Simulation:
     path = "simulation"
@@ -539,7 +134,6 @@ def _simulation(ctx, raw, road_fmu) -> Simulation:
 
     mode = read.choice(ctx, table.get("mode", "ordered"), f"{path}.mode", MODES)
     return Simulation(duration, warmup, step, tuple(seeds), mode)
-
 
 def _analysis(ctx, raw, sim: Simulation) -> Analysis:
     path = "analysis"
@@ -583,7 +177,6 @@ def _analysis(ctx, raw, sim: Simulation) -> Analysis:
                             f"or a longer duration")
     return Analysis(weighting, (float(band[0]), float(band[1])), ci, batches, confidence)
 
-
 def _response_analysis(ctx, table, path) -> Analysis:
     for key in ("weighting", "band", "ci", "batches", "confidence"):
         if key in table:
@@ -593,7 +186,6 @@ def _response_analysis(ctx, table, path) -> Analysis:
             or len(set(signals)) != len(signals)):
         raise ctx.error(f"{path}.signals", signals, 'a non-empty array of distinct "component.variable" names')
     return Analysis("table2.2", DEFAULT_BAND, "seeds", 2, 0.95, kind="response", signals=tuple(signals))
-
 
 def _response_claim(ctx, raw, k, systems, analysis) -> ResponseClaim:
     path = f"claims[{k}]"
@@ -613,11 +205,6 @@ def _response_claim(ctx, raw, k, systems, analysis) -> ResponseClaim:
                       "a ratio > 0")
     return ResponseClaim(text, subject, reference, tuple(signals), window, ratio)
 
-
-def _fmu_names(fmu_dir: Path) -> list[str]:
-    return sorted(p.stem for p in fmu_dir.glob("*.fmu"))
-
-
 def _connections(ctx, spec, path):
     if not isinstance(spec, list) or not all(
             isinstance(c, list) and len(c) == 2 and all(isinstance(s, str) for s in c) for c in spec):
@@ -625,33 +212,13 @@ def _connections(ctx, spec, path):
                                     "(components: road, car)")
     return [Connection(src, dst) for src, dst in spec]
 
-
-def one_period(ctx, sim, values, path, adjustments):
-    """Road `ds` and `length` for a record that is exactly one period of the
-    generated profile: its N = length / ds must be a power of two, so ds is
-    lowered (never raised) to the nearest value that makes it so."""
-    distance = values["V"] * sim.duration
-    requested = values["ds"]
-    exponent = max(2, math.ceil(math.log2(distance / requested) - 1e-9))
-    ds = distance / 2 ** exponent
-    if exponent > 26:
-        raise ctx.error(f"{path}.V", values["V"],
-                        f"V x simulation.duration = {distance:g} m needs 2^{exponent} road samples of "
-                        f"{requested:g} m; the Road FMU allows 2^26: shorten the duration or raise road.ds")
-    if abs(ds - requested) > 1e-12 * requested:
-        adjustments.append(f"road ds = {ds:.6g} m (requested {requested:g} m) so that the record, "
-                           f"V x duration = {values['V']:g} m/s x {sim.duration:g} s = {distance:g} m, "
-                           f"is exactly one period of the profile (2^{exponent} samples)")
-    return ds, distance
-
-
 def _system(ctx, raw, k, sim, fmu_dir, names, scenario_road) -> SystemSpec:
     path = f"systems[{k}]"
     read.keys(ctx, raw, SCHEMA["systems"][0], path)
     name = read.file_name(ctx, raw, path, names, "a name for the system")
 
     vehicle = read.string(ctx, read.get(ctx, raw, "vehicle", path, what="the vehicle FMU's name"), f"{path}.vehicle")
-    available = _fmu_names(fmu_dir)
+    available = fmu_names(fmu_dir)
     if vehicle not in available or vehicle == ROAD_FMU:
         listed = ", ".join(n for n in available if n != ROAD_FMU) or "none (run `make fmus`)"
         raise ctx.error(f"{path}.vehicle", vehicle, f"no such vehicle FMU in {fmu_dir}{did_you_mean(vehicle, available)}; "
@@ -738,7 +305,6 @@ def _system(ctx, raw, k, sim, fmu_dir, names, scenario_road) -> SystemSpec:
                             f"the criteria need the output {output} and {vehicle} has none") from None
     return spec
 
-
 def _vehicle_speed(ctx, path, parameters, vehicle_values, road_values, adjustments):
     """A half car that delays its rear road itself (pade mode) needs the road's speed."""
     V = road_values["V"]
@@ -748,7 +314,6 @@ def _vehicle_speed(ctx, path, parameters, vehicle_values, road_values, adjustmen
     elif abs(parameters["V"] - V) > 1e-9 * V:
         raise ctx.error(f"{path}.parameters.V", parameters["V"], f"must equal the road's V = {V:g} m/s "
                                                                  "(or be left out: it is then set to it)")
-
 
 def _deflection_limit(road_fmu, road_values, source, parameters, vehicle_values, adjustments):
     """The vehicle's deflection_limit from the road's amplitude, where DEFLECTION_MARGIN times that
@@ -769,7 +334,6 @@ def _deflection_limit(road_fmu, road_values, source, parameters, vehicle_values,
         adjustments.append(f"vehicle deflection_limit = {limit:.3g} m, {DEFLECTION_MARGIN:g} x the road's amplitude "
                            f"({what}, {amplitude:.3g} m): a deflection beyond it stops the run as diverging")
 
-
 def _wheelbase(ctx, raw, path, vehicle_values, road, road_values, adjustments):
     """The road's rear track must lag the front by the car's own wheelbase a + b."""
     if not {"a", "b"} <= set(vehicle_values):
@@ -784,7 +348,6 @@ def _wheelbase(ctx, raw, path, vehicle_values, road, road_values, adjustments):
         where = f"{path}.road.wheelbase" if "wheelbase" in raw.get("road", {}) else "road.wheelbase"
         raise ctx.error(where, given, f"must equal the car's a + b = {wheelbase:g} m (or be left out: "
                                       "it is then set to a + b)")
-
 
 def _comparison(ctx, raw, k, systems, sweeps) -> Comparison:
     path = f"claims[{k}]"
@@ -813,7 +376,6 @@ def _comparison(ctx, raw, k, systems, sweeps) -> Comparison:
     return Comparison(text=text, subject=subject, reference=reference, acc=changes.get("acc"),
                       dtl=changes.get("dtl"))
 
-
 def _target(ctx, value, path, systems, sweeps) -> Target:
     names = [n for s in systems for n in s.result_names]
     if isinstance(value, list):
@@ -831,9 +393,7 @@ def _target(ctx, value, path, systems, sweeps) -> Target:
     if sweep_name not in by_name:
         raise ctx.error(path, value, f"no system or sweep of that name{did_you_mean(value, names + list(by_name))}; "
                                      f"systems: {', '.join(names)}; sweeps: {', '.join(by_name) or 'none'}")
-    laws = by_name[sweep_name].laws if isinstance(by_name[sweep_name], (SweepSpec, PreviewDesignSpec)) else ()
-    if isinstance(by_name[sweep_name], DesignSweepSpec):  # a grid, list or contour: its curves by name
-        laws = by_name[sweep_name].curve_names
+    laws = by_name[sweep_name].curve_names  # every kind's spec names the curves a claim can refer to
     if curve and curve not in laws:
         raise ctx.error(path, value, f"sweep {sweep_name} has no curve {json.dumps(curve)}" +
                         (f"; its curves: {', '.join(laws)}" if laws else " (it has one: name the sweep)"))
@@ -841,9 +401,6 @@ def _target(ctx, value, path, systems, sweeps) -> Target:
         raise ctx.error(path, value, f"sweep {sweep_name} has one curve per law ({', '.join(laws)}): "
                                      f"name one, e.g. {sweep_name}.{laws[0]}")
     return Target(label=value, sweep=sweep_name, curve=curve or (laws[0] if laws else None))
-
-
-# ------------------------------------------------------------------- overrides
 
 def parse_override(text: str) -> tuple[str, object]:
     """'simulation.duration=20.48' -> ('simulation.duration', 20.48): the value
@@ -859,7 +416,6 @@ def parse_override(text: str) -> tuple[str, object]:
         value = raw
     return key.strip(), value
 
-
 def _tokens(path: str) -> list:
     tokens = []
     for part in path.split("."):
@@ -870,7 +426,6 @@ def _tokens(path: str) -> list:
             tokens.append(match.group(1))
         tokens += [int(i) for i in re.findall(r"\[(\d+)\]", match.group(2))]
     return tokens
-
 
 def _apply_override(raw: dict, path: str, value) -> str:
     """Set one dotted key in the raw scenario; returns its canonical path."""
@@ -915,9 +470,6 @@ def _apply_override(raw: dict, path: str, value) -> str:
             node[token] = {}
         node, schema, canonical = node[token], child, key_path
     return canonical
-
-
-# ------------------------------------------------------------------------ load
 
 def load(path, overrides=(), fmu_dir: Path = FMU_DIR) -> Scenario:
     """Read, override and validate a scenario file.
@@ -975,14 +527,12 @@ def load(path, overrides=(), fmu_dir: Path = FMU_DIR) -> Scenario:
                                 f"its result {name} clashes with another system's (a half car's are name-front, "
                                 "name-rear)")
 
-    from orchestrator.study import parse_sweeps as scenario_sweeps  # noqa: PLC0415 (it imports this module's specs)
-
     sweeps_raw = raw.get("sweeps", [])
     if not isinstance(sweeps_raw, list):
         raise ctx.error("sweeps", sweeps_raw, "an array of [[sweeps]] tables is required")
-    sweeps = []
+    sweeps, scope = [], Scope(systems=systems, road_fmu=road_fmu, road=road, fmu_dir=fmu_dir)
     for k, entry in enumerate(sweeps_raw):
-        sweeps.append(scenario_sweeps.parse_sweep(ctx, entry, k, [s.name for s in sweeps], fmu_dir, road_fmu, road, systems))
+        sweeps.append(_sweep(ctx, entry, k, [s.name for s in sweeps], scope))
 
     reference, names = report.get("reference"), [n for s in systems for n in s.result_names]
     if reference is not None and reference not in names:

@@ -1,0 +1,114 @@
+"""The plots of one system's result: its spectra (weighted body acceleration and tyre load,
+exact PSD overlaid, and a reference system's), a continuously variable damper's force
+against velocity (Figs 5.2, 6.5), and a second of a switchable damper's switching (Figs
+6.3, 6.4), from the first seed's record."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from orchestrator.analysis import linear
+from orchestrator.study.evaluate import PLOT_VARIABLES
+from orchestrator.study.results import StudyResult, SystemResult
+from orchestrator.study.spec import UNITS
+
+__all__ = ["plot_psd", "damper_plots", "SCATTER_POINTS"]
+
+SCATTER_POINTS = 20000  # most points a force-velocity scatter draws
+
+
+def plot_psd(system: SystemResult, result: StudyResult, path: Path, reference: SystemResult | None = None) -> None:
+    """Weighted body-acceleration PSD and tyre-load PSD, band shaded, exact and the reference system overlaid."""
+    lo, hi = result.scenario.analysis.band
+    f = system.frequency
+    shown = (f >= lo / 1.5) & (f <= hi * 1.5)
+    seeds = len(result.scenario.simulation.seeds)
+    fig = Figure(figsize=(11, 4.2), constrained_layout=True)
+    axes = fig.subplots(1, 2)
+    panels = [("ACC", f"weighted body acceleration ({result.scenario.analysis.weighting}), (m/s$^2$)$^2$/Hz"),
+              ("DTL", "dynamic tyre load, kN$^2$/Hz")]
+    for ax, (c, label) in zip(axes, panels):
+        ax.loglog(f[shown], system.spectra[c][shown], lw=0.8,
+                  label=f"simulated (periodogram, mean of {seeds} seed{'s' if seeds > 1 else ''})")
+        if system.exact_spectra is not None:
+            ax.loglog(f[shown], system.exact_spectra[c][shown], "k--", lw=1.0, label="exact (frequency domain)")
+        if reference is not None:
+            g = reference.frequency
+            near = (g >= lo / 1.5) & (g <= hi * 1.5)
+            ax.loglog(g[near], reference.spectra[c][near], color="0.45", lw=0.8,
+                      label=f"{reference.spec.name} (reference), {c} = {reference.metrics[c].value:#.4g}")
+        ax.axvspan(lo, hi, color="0.92", zorder=0, label=f"criteria band {lo:g}-{hi:g} Hz")
+        ax.set_xlim(lo / 1.5, hi * 1.5)
+        ax.set_xlabel("frequency, Hz")
+        ax.set_ylabel(label)
+        m = system.metrics[c]
+        ax.set_title(f"{c} = {m.value:#.4g} {UNITS[c].replace('^2', '²')}" +
+                     (f" (exact {system.exact[c]:#.4g})" if system.exact else
+                      f" ({linear.UNSTABLE}: no exact value)" if system.unstable is not None else ""))
+        ax.grid(True, which="both", lw=0.3)
+        ax.legend(fontsize=8, loc="lower left")
+    fig.suptitle(f"{system.spec.name}: {result.scenario.title}", fontsize=10)
+    fig.savefig(path, dpi=120)
+
+
+def damper_plots(system: SystemResult, folder: Path) -> list[str]:
+    """The plot of the system's controller (PLOT_VARIABLES), if its first record has the variables."""
+    controller = system.spec.controller
+    if controller not in DAMPER_PLOTS or not set(PLOT_VARIABLES[controller]) <= set(system.first_record.columns):
+        return []
+    prefix, plot = DAMPER_PLOTS[controller]
+    name = f"{prefix}_{system.spec.name}.png"
+    plot(system, folder / name)
+    return [name]
+
+def _plot_force_velocity(system: SystemResult, path: Path) -> None:
+    """Damper force against suspension velocity over the first seed's record, with the valve's limits
+    (Figs 5.2, 6.5)."""
+    frame, car = system.first_record, system.spec.vehicle_values
+    v, force = frame["car.suspension_velocity"].to_numpy(), frame["car.damper_force"].to_numpy() / 1e3
+    stride = max(1, len(v) // SCATTER_POINTS)  # drawing more points than the figure resolves only costs time
+    fig = Figure(figsize=(6.5, 4.8), constrained_layout=True)
+    ax = fig.subplots()
+    ax.scatter(v[::stride], force[::stride], s=1, alpha=0.3, lw=0, rasterized=True,
+               label="first seed, every communication step" if stride == 1 else f"first seed, every {stride}th step")
+    edge, top = 1.05 * np.max(np.abs(v)), 1.1 * np.max(np.abs(force))
+    for key, style in (("C_min", ":"), ("C_max", "--")):
+        ax.plot([-edge, edge], [-edge * car[key] / 1e3, edge * car[key] / 1e3], "k" + style, lw=0.8,
+                label=f"{key} = {car[key] / 1e3:g} kNs/m")
+    ax.set_xlim(-edge, edge)
+    ax.set_ylim(-top, top)
+    ax.axhline(0.0, color="0.7", lw=0.5)
+    ax.axvline(0.0, color="0.7", lw=0.5)
+    ax.set_xlabel("suspension velocity z1' - z2', m/s")
+    ax.set_ylabel("damper force, kN (positive in compression)")
+    ax.set_title(f"{system.spec.name}: force against velocity", fontsize=10)
+    ax.legend(fontsize=8, loc="upper left", markerscale=8)
+    fig.savefig(path, dpi=120)
+
+def _plot_switching(system: SystemResult, path: Path) -> None:
+    """The first second of the record: body and relative velocity, demanded and actual coefficient (Figs 6.3, 6.4)."""
+    frame = system.first_record
+    frame = frame[frame["time"] < frame["time"].iloc[0] + 1.0]
+    t = frame["time"].to_numpy()
+    body, wheel = frame["car.body_velocity"].to_numpy(), frame["car.wheel_velocity"].to_numpy()
+    fig = Figure(figsize=(8, 5.5), constrained_layout=True)
+    (top, bottom) = fig.subplots(2, 1, sharex=True)
+    top.plot(t, body, lw=1.0, label="body velocity z2'")
+    top.plot(t, body - wheel, lw=1.0, label="relative velocity z2' - z1'")
+    top.axhline(0.0, color="0.7", lw=0.5)
+    top.set_ylabel("m/s")
+    top.legend(fontsize=8)
+    bottom.plot(t, frame["ctrl.damping_demand"] / 1e3, drawstyle="steps-post", lw=2.5, alpha=0.45,
+                label="demanded")
+    bottom.plot(t, frame["car.damping_coefficient"] / 1e3, lw=1.0, label="actual (after the valve)")
+    bottom.set_ylabel("damping coefficient, kNs/m")
+    bottom.set_xlabel("time, s")
+    bottom.legend(fontsize=8)
+    top.set_title(f"{system.spec.name}: one second of switching", fontsize=10)
+    fig.savefig(path, dpi=120)
+
+#: File prefix and plot for each controller in PLOT_VARIABLES.
+DAMPER_PLOTS = {"ClippedOptimal": ("fv", _plot_force_velocity), "Karnopp": ("switching", _plot_switching)}
