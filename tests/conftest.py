@@ -10,6 +10,7 @@ from fmpy import extract, read_model_description
 
 from orchestrator.errors import ConfigError
 from orchestrator.fmi.instance import FmuInstance
+from orchestrator.study import load as loader
 
 ROOT = Path(__file__).resolve().parent.parent
 FMU_DIR = ROOT / "fmus"
@@ -18,10 +19,9 @@ MODEL_NAMES = sorted(p.parent.name for p in (ROOT / "models").glob("*/variables.
 
 def scenario_error(path, overrides=()) -> str:
     """The one-line ConfigError message loading the scenario (with --set overrides) must give."""
-    from orchestrator.study import scenario
 
     with pytest.raises(ConfigError) as info:
-        scenario.load(path, overrides)
+        loader.load(path, overrides)
     message = str(info.value)
     assert "\n" not in message
     return message

@@ -15,6 +15,10 @@ from fmpy.fmi1 import FMICallException
 
 from conftest import ROOT, Instance
 from orchestrator.cli import main
+from orchestrator.study import document
+from orchestrator.study import load as loader
+from orchestrator.study.execute import Executor, Options
+from orchestrator.study.run import run as run_study
 
 NAN, INF = math.nan, math.inf
 
@@ -175,23 +179,21 @@ def test_ssp_mistakes(capsys, tmp_path):
 def test_an_interrupted_run_leaves_no_result_that_looks_complete(tmp_path, monkeypatch):
     """A crash while the report is being written leaves the earlier folder untouched
     and no partial folder behind."""
-    from orchestrator.report import write as report
-    from orchestrator.study import scenario, run as study
 
-    loaded = scenario.load(STEP)
+    loaded = loader.load(STEP)
     loaded.systems = loaded.systems[:1]
     loaded.claims = []
-    result = study.run(loaded, jobs=1)
+    result = run_study(loaded, Executor(Options(jobs=1)))
     out = tmp_path / "out"
-    report.write(result, out)
+    document.write(result, out)
     before = sorted(p.name for p in out.iterdir())
 
     def crash(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(report.response, "plot", crash)
+    monkeypatch.setattr(document.response, "plot", crash)
     with pytest.raises(KeyboardInterrupt):
-        report.write(result, out)
+        document.write(result, out)
     assert sorted(p.name for p in out.iterdir()) == before
     assert [p.name for p in tmp_path.iterdir()] == ["out"]
     shutil.rmtree(out)

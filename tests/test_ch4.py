@@ -12,10 +12,16 @@ import pytest
 
 from conftest import ROOT, fmu_path
 from orchestrator.analysis import linear
-from orchestrator.report import write as report
-from orchestrator.study import scenario, run as study
 from orchestrator.control import models
 from orchestrator.errors import ConfigError
+from orchestrator.study import document
+from orchestrator.study import evaluate
+from orchestrator.study import fmus
+from orchestrator.study import load as loader
+from orchestrator.study import spec
+from orchestrator.study import verdicts
+from orchestrator.study.kinds import equal_workspace
+from orchestrator.study.run import run as run_study
 
 CH4 = ROOT / "scenarios" / "ch4.toml"
 ACTIVE = "active-table9-1"
@@ -29,7 +35,7 @@ def fmus_built():
 
 
 def load(*overrides):
-    return scenario.load(CH4, list(overrides))
+    return loader.load(CH4, list(overrides))
 
 
 def system(loaded, name=ACTIVE):
@@ -39,8 +45,8 @@ def system(loaded, name=ACTIVE):
 @pytest.fixture(scope="module")
 def result():
     """The active car, one seed, and the Fig 4.3 sweep on 9 points instead of 25."""
-    loaded = scenario.load(CH4, ["simulation.seeds=[1]", "sweeps.fig43.points=9"])
-    return study.run(dataclasses.replace(loaded, systems=[system(loaded)]))
+    loaded = loader.load(CH4, ["simulation.seeds=[1]", "sweeps.fig43.points=9"])
+    return run_study(dataclasses.replace(loaded, systems=[system(loaded)]))
 
 
 # ----------------------------------------------------------------- scenario
@@ -53,8 +59,8 @@ def test_ch4_loads_with_the_designed_gains():
     assert system(loaded).controller_parameters == {k: float(f"{v:.6g}") for k, v in design.items()}
     (sweep,) = loaded.sweeps
     assert sweep.laws == ("thompson", "suboptimal", "limited", "full") and sweep.points == 25
-    assert [c.check for c in sweep.claims] == list(scenario.SWEEP_CLAIMS)
-    assert set(study.CHECKS) == set(scenario.SWEEP_CLAIMS)
+    assert [c.check for c in sweep.claims] == list(equal_workspace.CLAIMS)
+    assert set(equal_workspace.CHECKS) == set(equal_workspace.CLAIMS)
 
 
 @pytest.mark.parametrize("override, message", [
@@ -74,18 +80,18 @@ def test_sweep_mistakes_are_one_line(override, message):
 
 
 def test_exact_only_for_the_modelled_closed_loop(tmp_path):
-    assert study.linear_model(system(load())) is not None
-    assert study.linear_model(system(load(f"systems.{ACTIVE}.parameters.T_actuator=0.01"))) is None
+    assert evaluate.linear_model(system(load())) is not None
+    assert evaluate.linear_model(system(load(f"systems.{ACTIVE}.parameters.T_actuator=0.01"))) is None
     # Wired by hand: as the standard wiring (modelled), or with the body velocity
     # fed to the controller's wheel-velocity input (not modelled).
-    standard = scenario.WIRINGS["controlled_quarter_car"] + scenario.controller_connections(
-        scenario.FMU_DIR / "QuarterCarActive.fmu", scenario.FMU_DIR / "StateFeedback.fmu")
+    standard = spec.WIRINGS["controlled_quarter_car"] + fmus.controller_connections(
+        fmus.FMU_DIR / "QuarterCarActive.fmu", fmus.FMU_DIR / "StateFeedback.fmu")
     swapped = [(s.replace("car.wheel_velocity", "car.body_velocity"), t) for s, t in standard]
     for pairs, modelled in ((standard[::-1], True), (swapped, False)):
         path = tmp_path / "wired.toml"
         path.write_text(CH4.read_text().replace('wiring = "controlled_quarter_car"',
                                                 "connections = " + str([list(p) for p in pairs]).replace("'", '"')))
-        assert (study.linear_model(system(scenario.load(path))) is not None) == modelled
+        assert (evaluate.linear_model(system(loader.load(path))) is not None) == modelled
 
 
 # ----------------------------------------------------- co-simulation vs exact
@@ -104,7 +110,7 @@ def test_exact_values_are_the_design_models(result):
     (active,) = result.systems
     gains = active.spec.controller_values
     law = [gains["K_deflection"] / 1e3, gains["K_wheel_velocity"] / 1e3, gains["K_body_velocity"] / 1e3]
-    exact = linear.criteria(models.closed_loop_model("limited", law), study.road_psd(active.spec), 20.0)
+    exact = linear.criteria(models.closed_loop_model("limited", law), evaluate.road_psd(active.spec), 20.0)
     assert (active.exact["ACC"], active.exact["DTL"], active.exact["SWS"]) == pytest.approx(tuple(exact), rel=1e-9)
 
 
@@ -113,12 +119,12 @@ def test_exact_values_are_the_design_models(result):
 def test_sweep_findings(result):
     (sweep,) = result.sweeps
     findings = {f.claim.check: f for f in sweep.findings}
-    assert set(findings) == set(scenario.SWEEP_CLAIMS)
+    assert set(findings) == set(equal_workspace.CLAIMS)
     assert all(f.verdict in VERDICTS and f.why for f in findings.values())
     meeting = findings["suboptimal_meets_full_state"].numbers.set_index("point").loc["meeting"]
     assert meeting["q1"] == pytest.approx(3549.0, rel=1e-3)  # where K1 = -K2, whatever the grid
     assert meeting["K1"] == pytest.approx(-meeting["K2"], rel=1e-6)
-    assert abs(meeting["gap (%)"]) < 100 * study.TIE
+    assert abs(meeting["gap (%)"]) < 100 * verdicts.TIE
     # the limited-state search runs off toward road holding: listed, not plotted
     left_out = sweep.omitted[sweep.omitted.law == "limited"]
     assert len(left_out) and (left_out.q1 > 2e4).all()
@@ -127,7 +133,7 @@ def test_sweep_findings(result):
 
 def test_report_writes_the_plot_and_the_findings(result, tmp_path):
     out = tmp_path / "ch4"
-    files = report.write(result, out)
+    files = document.write(result, out)
     assert {"fig43.png", "fig43.csv", "report.md"} <= set(files)
     assert (out / "fig43.png").stat().st_size > 1000
     text = (out / "report.md").read_text()

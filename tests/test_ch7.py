@@ -11,8 +11,11 @@ import pytest
 
 from orchestrator.analysis import half_car
 from orchestrator.control import preview
-from orchestrator.study import scenario, run as study
 from orchestrator.control import half_car as design
+from orchestrator.study import load as loader
+from orchestrator.study.execute import Executor, Options
+from orchestrator.study.kinds import preview_designs
+from orchestrator.study.run import run as run_study
 
 ROOT = Path(__file__).resolve().parent.parent
 CH7, CH7_STEP = ROOT / "scenarios" / "ch7.toml", ROOT / "scenarios" / "ch7-step.toml"
@@ -27,8 +30,8 @@ def only(loaded, names):
 @pytest.fixture(scope="module")
 def active():
     """AU and AC on one seed of 81.92 s (four batches)."""
-    loaded = scenario.load(CH7, ["simulation.duration=81.92", "simulation.seeds=[1]", "analysis.batches=4"])
-    return {r.spec.name: r for r in study.run(only(loaded, {"AU", "AC"}), jobs=2).systems}
+    loaded = loader.load(CH7, ["simulation.duration=81.92", "simulation.seeds=[1]", "analysis.batches=4"])
+    return {r.spec.name: r for r in run_study(only(loaded, {"AU", "AC"}), Executor(Options(jobs=2))).systems}
 
 
 def test_half_car_cosimulation_agrees_with_the_exact_delay_model(active):
@@ -58,7 +61,7 @@ def _parameters(spec):
 
 def test_scenario_carries_the_exact_delay_designs():
     """AC-exact and SC-exact are this project's designs: the scenario's digits are theirs."""
-    systems = {s.name: s for s in scenario.load(CH7).systems}
+    systems = {s.name: s for s in loader.load(CH7).systems}
     ac = design.exact_delay_design(q_tyre=5000.0, q_suspension=400.0)
     sc = design.exact_delay_design(q_tyre=1500.0, q_suspension=100.0)
     for name, K in (("AC-exact", ac.K), ("SC-exact", half_car.active_minus_spring(sc.K))):
@@ -71,10 +74,10 @@ def test_scenario_carries_the_exact_delay_designs():
 
 def test_preview_design_table_meets_the_issue():
     """The exact-delay design reaches an exact-delay index at or below K_AC's."""
-    loaded = scenario.load(CH7)
+    loaded = loader.load(CH7)
     sweep = next(s for s in loaded.sweeps if s.kind == "preview_designs")
     sweep.sws = None  # the table only (the curves: test_equal_workspace_curves_meet_their_target_sws)
-    result = study._preview_designs(sweep, loaded, study._Pool(1, None), None)
+    result = preview_designs.run(sweep, loaded, Executor())
     t = result.designs.set_index("design")
     exact, printed = t.loc["exact-delay design"], t.loc["K_AC (thesis, as printed)"]
     assert exact["converged"] and exact["J_exact"] <= printed["J_exact"]
@@ -96,10 +99,10 @@ def test_preview_design_table_meets_the_issue():
 
 
 def test_step_response_shows_the_correlated_law_acting_before_the_rear_wheel_meets_the_step():
-    loaded = scenario.load(CH7_STEP)
+    loaded = loader.load(CH7_STEP)
     loaded.systems = [s for s in loaded.systems if s.name in ("AU", "AC")]
     loaded.claims = [c for c in loaded.claims if {c.subject, c.reference} <= {"AU", "AC"}]
-    result = study.run(loaded, jobs=1)
+    result = run_study(loaded, Executor(Options(jobs=1)))
     assert [f.verdict for f in result.findings] == ["reproduced"] * len(loaded.claims) == ["reproduced"] * 2
     au, ac = (next(r for r in result.responses if r.spec.name == n) for n in ("AU", "AC"))
     assert au.rear_contact == pytest.approx(2.76 / 20.0)
@@ -111,11 +114,11 @@ def test_step_response_shows_the_correlated_law_acting_before_the_rear_wheel_mee
 def test_equal_workspace_curves_meet_their_target_sws():
     """Fig 7.2's curve machinery on cheap points: each point's rear SWS is the target; a point
     whose search meets a design with no stabilising optimum is no point of the curve, and says so."""
-    loaded = scenario.load(CH7, ["sweeps[0].points=3", "sweeps[0].q_tyre=[100.0, 12000.0]",
+    loaded = loader.load(CH7, ["sweeps[0].points=3", "sweeps[0].q_tyre=[100.0, 12000.0]",
                                  "sweeps[0].pade=[\"standard-4\"]"])
     loaded.sweeps[0].curves = ("uncorrelated", "pade-thesis")
     sweep = loaded.sweeps[0]
-    result = study._preview_designs(sweep, loaded, study._Pool(1, None), None)
+    result = preview_designs.run(sweep, loaded, Executor())
     curve = result.usable["uncorrelated"]
     assert list(curve["q_tyre"]) == pytest.approx([100.0, 1095.445, 12000.0])
     assert np.allclose(curve["sws"], sweep.sws, rtol=1e-3)

@@ -13,7 +13,10 @@ import pytest
 
 from conftest import ROOT, fmu_path
 from orchestrator.analysis import contour, linear, road_spectra
-from orchestrator.study import scenario, run as study, sweeps
+from orchestrator.study import load as loader
+from orchestrator.study.execute import Executor, Options
+from orchestrator.study.kinds import design_sweep
+from orchestrator.study.run import run as run_study
 
 ROAD = road_spectra.SingleSlope(G=5e-6, p=2.5, n_co=0.005)
 MB = 317.5
@@ -64,9 +67,9 @@ def test_pareto_mask():
 
 def test_ch3_contour_reproduces_fig_3_3():
     """At SWS = 0.029 m the best passive designs have Ks 4-12 kN/m and d 0.4-0.8, and P lies on the contour."""
-    sc = scenario.load(ROOT / "scenarios" / "ch3-contour.toml")
+    sc = loader.load(ROOT / "scenarios" / "ch3-contour.toml")
     fmu_path("QuarterCarPassive")
-    result = study.run(sc, jobs=1)
+    result = run_study(sc, Executor(Options(jobs=1)))
     found, fig33 = findings(result, "fig33")
     assert (fig33.points["evaluated"] == "exact").all() and fig33.points["reason"].eq("").all()
     assert fig33.points["sws"].to_numpy() == pytest.approx(0.029, rel=1e-5)
@@ -89,7 +92,7 @@ def test_ch3_contour_reproduces_fig_3_3():
 
 
 def test_ch3_adaptive_reproduces_table_3_3_adaptive_columns():
-    result = study.run(scenario.load(ROOT / "scenarios" / "ch3-adaptive.toml"), jobs=1)
+    result = run_study(loader.load(ROOT / "scenarios" / "ch3-adaptive.toml"), Executor(Options(jobs=1)))
     found, _ = findings(result, "adaptive")
     thesis = {"V=10": (0.83, 1.06), "V=20": (1.99, 1.24), "V=30": (3.61, 1.72)}
     for curve, (acc, dtl) in thesis.items():
@@ -104,13 +107,13 @@ def test_ch3_adaptive_reproduces_table_3_3_adaptive_columns():
 def test_ch5_switchable_reduced():
     """Fig 5.9's claim at C_hard = 2.38 kNs/m, C_soft/C_hard = 0.4: the ACC and DTL change is as the thesis
     says, but the point's SWS is more than 1 % above the passive car's, which the thesis's curves keep to."""
-    sc = scenario.load(ROOT / "scenarios" / "ch5-switchable.toml", [
+    sc = loader.load(ROOT / "scenarios" / "ch5-switchable.toml", [
         'sweeps.fig59.axes={ "controller_parameters.soft_ratio" = [1.0, 0.8, 0.4], '
         '"controller_parameters.C_hard" = [1320.0, 2380.0] }',
         'sweeps.fig510.axes={ "controller_parameters.soft_ratio" = [1.0, 0.5], "parameters.Ks" = [10000.0, 30000.0], '
         '"controller_parameters.C_hard" = [1850.0] }'])
     spec = sc.sweeps[0]
-    result = sweeps.run(spec, sc, jobs=2)
+    result = design_sweep.run(spec, sc, Executor(Options(jobs=2)))
     assert (result.points["evaluated"] == "co-simulated").all() and (result.points["status"] == "done").all()
     change = next(f for f in result.findings if f.claim.check == "change")
     row = change.numbers.iloc[0]
@@ -121,13 +124,13 @@ def test_ch5_switchable_reduced():
 
 
 def test_ch6_valves_loads_and_solves_a_contour_point_by_cosimulation():
-    sc = scenario.load(ROOT / "scenarios" / "ch6-valves.toml", ["simulation.duration=40.96", "analysis.batches=2"])
+    sc = loader.load(ROOT / "scenarios" / "ch6-valves.toml", ["simulation.duration=40.96", "analysis.batches=2"])
     assert [s.curve_names for s in sc.sweeps][0] == ("T_valve=0", "T_valve=0.005", "T_valve=0.01", "T_valve=0.015")
     assert {c.subject.sweep for c in sc.claims} == {"fig67", "fig611", "fig612"}
     spec = sc.sweeps[0]
     one = dataclasses.replace(spec, axes={"weights.q1": (300.0,), "parameters.T_valve": (0.005,)},
                               cases=[{"weights.q1": 300.0, "parameters.T_valve": 0.005}], claims=[])
-    result = sweeps.run(one, sc, jobs=1)
+    result = design_sweep.run(one, sc, Executor(Options(jobs=1)))
     row = result.points.iloc[0]
     assert row["status"] == "done" and row["evaluated"] == "co-simulated" and row["reason"] == "", row["reason"]
     assert row["sws"] == pytest.approx(0.029, rel=contour.COSIM_SWS_RTOL)

@@ -10,9 +10,9 @@ import shutil
 import pytest
 
 from conftest import ROOT, fmu_path
-from orchestrator.study import scenario
 from orchestrator.cli import main
 from orchestrator.control import models
+from orchestrator.study import load as loader
 
 CH4 = ROOT / "scenarios" / "ch4.toml"
 ACTIVE = "active-table9-1"
@@ -94,7 +94,7 @@ def test_into_writes_the_si_gains_and_nothing_else(capsys, ch4):
     before = ch4.read_text().splitlines()
     status, result, err = design(capsys, "--law", "full", "--q1", 750, "--q2", 75, "--into", ch4, "--system", ACTIVE)
     assert status == 0 and err[-1].startswith("wrote the law into")
-    spec = next(s for s in scenario.load(ch4).systems if s.name == ACTIVE)
+    spec = next(s for s in loader.load(ch4).systems if s.name == ACTIVE)
     assert spec.controller_parameters == result["state_feedback"]  # equal, not approximately
     after = ch4.read_text().splitlines()
     changed = [(a, b) for a, b in zip(before, after) if a != b]
@@ -114,7 +114,7 @@ def test_into_adds_the_line_after_controller_and_keeps_comments(capsys, tmp_path
     lines = path.read_text().splitlines()
     k = lines.index('controller = "StateFeedback"   # the law')
     assert lines[k + 1].startswith("controller_parameters = {")
-    assert next(s for s in scenario.load(path).systems if s.name == ACTIVE).controller_parameters \
+    assert next(s for s in loader.load(path).systems if s.name == ACTIVE).controller_parameters \
         == result["state_feedback"]
 
 
@@ -223,7 +223,7 @@ def test_half_car_design_minus_spring_and_into(capsys, tmp_path):
     status, out, err = half(capsys, "--q-tyre", 1500, "--q-suspension", 100, "--road", "exact",
                             "--hold-front-on-rear", "--minus-spring", "--into", target, "--system", "SC-exact")
     assert status == 0 and err[-1].startswith("wrote the law into")
-    loaded = {s.name: s for s in scenario.load(target).systems}["SC-exact"].controller_parameters
+    loaded = {s.name: s for s in loader.load(target).systems}["SC-exact"].controller_parameters
     for key, value in out["controller_parameters"].items():
         assert loaded[key] == pytest.approx(value, rel=1e-5, abs=1e-2)     # written as printed
 

@@ -20,9 +20,9 @@ import pytest
 from fmpy.fmi1 import FMICallException
 
 from conftest import ROOT, Instance, fmu_path
-from orchestrator.study import scenario
 from orchestrator.errors import SimulationError
 from orchestrator.fmi.master import simulate
+from orchestrator.study import load as loader
 
 FLIPPED = """
 title = "Table 9.1's limited-state law with the sign of K_body_velocity flipped: an unstable closed loop"
@@ -195,7 +195,7 @@ def test_a_limit_that_names_no_positive_parameter_is_a_table_mistake(tmp_path):
 
 
 def test_a_stable_system_gives_bit_identical_results_with_and_without_the_limits(tmp_path):
-    loaded = scenario.load(ROOT / "scenarios" / "ch4.toml")
+    loaded = loader.load(ROOT / "scenarios" / "ch4.toml")
     spec = next(s for s in loaded.systems if s.name == "active-table9-1")
     record = ["car.body_acceleration", "car.tyre_load", "car.suspension_deflection", "car.body_road_displacement",
               "ctrl.force_demand"]
@@ -235,13 +235,13 @@ def test_a_road_whose_amplitude_makes_10_m_physical_raises_the_limit(tmp_path):
     so the loader sets the limit to 10 x the step; set back to 10 m, the FMU stops it."""
     path = tmp_path / "step.toml"
     path.write_text(STEP_ROAD.format(height=10.0))
-    spec = scenario.load(path).systems[0]
+    spec = loader.load(path).systems[0]
     assert spec.vehicle_parameters["deflection_limit"] == 100.0
     assert any(a.startswith("vehicle deflection_limit = 100 m, 10 x the road's amplitude (the step's height, 10 m)")
                for a in spec.adjustments), spec.adjustments
     frame = simulate(spec.build(1), 2.5, 1e-3, ["car.suspension_deflection"])
     assert 11.0 < frame["car.suspension_deflection"].abs().max() < 100.0
-    tight = scenario.load(path, ["systems.passive.parameters.deflection_limit=10.0"]).systems[0]
+    tight = loader.load(path, ["systems.passive.parameters.deflection_limit=10.0"]).systems[0]
     assert tight.vehicle_parameters["deflection_limit"] == 10.0
     assert not any("deflection_limit" in a for a in tight.adjustments)
     with pytest.raises(SimulationError, match="'suspension_deflection' = -?1[01][.][0-9]+ at t = 0[.]5"):
@@ -252,7 +252,7 @@ def test_an_ordinary_road_keeps_the_fmu_default(tmp_path):
     """The shipped roads (and a 0.1 m step) are far from 10 m: nothing is set or reported."""
     path = tmp_path / "step.toml"
     path.write_text(STEP_ROAD.format(height=0.1))
-    specs = scenario.load(path).systems + scenario.load(ROOT / "scenarios" / "ch7.toml").systems
+    specs = loader.load(path).systems + loader.load(ROOT / "scenarios" / "ch7.toml").systems
     for spec in specs:
         assert "deflection_limit" in spec.vehicle_values and "deflection_limit" not in spec.vehicle_parameters
         assert not any("deflection_limit" in a for a in spec.adjustments)
@@ -260,5 +260,5 @@ def test_an_ordinary_road_keeps_the_fmu_default(tmp_path):
 
 def test_a_rough_generated_road_raises_the_limit_by_its_rms_height():
     """G = 0.05 (10^4 times the chapter-3 road): rms height 100 x 0.152 m = 15.2 m."""
-    spec = scenario.load(ROOT / "scenarios" / "ch3.toml", ["road.G=0.05"]).systems[0]
+    spec = loader.load(ROOT / "scenarios" / "ch3.toml", ["road.G=0.05"]).systems[0]
     assert spec.vehicle_parameters["deflection_limit"] == pytest.approx(10 * 4 * 15.21, rel=1e-3)

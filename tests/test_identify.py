@@ -11,9 +11,9 @@ import pytest
 
 from conftest import ROOT, fmu_path
 from orchestrator import cli
-from orchestrator.study import scenario
 from orchestrator.fmi.master import simulate
 from orchestrator.fmi.system import Component, Connection, System
+from orchestrator.study import load as loader
 
 #: Chapter 8's car: Table 3.1 with a 340 kg body and 0.1 kNs/m tyre damping.
 CAR = {"Mb": 340.0, "Ct": 100.0}
@@ -125,7 +125,7 @@ def test_identified_road_becomes_a_scenario_that_runs(capsys, tmp_path, measured
                          "--out", tmp_path / "out", "--write-scenario", path)
     assert status == 0, err
     estimates = read_estimates(tmp_path / "out")
-    loaded = scenario.load(path)
+    loaded = loader.load(path)
     (system,) = loaded.systems
     assert system.road_values["G"] == pytest.approx(float(estimates["G"]["value"]), rel=1e-6)
     assert system.road_values["p"] == pytest.approx(float(estimates["p"]["value"]), rel=1e-6)
@@ -187,7 +187,7 @@ def test_identification_from_table_8_1_rms_values(capsys, tmp_path):
         assert f"| {name} | " in report and f"| {name}, p held at the thesis's |" in report
     assert "| 7e-09 |" in report and "| 8e-08 |" in report and "| 2e-07 |" in report
     assert "residual at thesis's G, p" in report
-    assert [s.name for s in scenario.load(path).systems] == ["A-soft", "A-normal", "B-soft", "B-normal",
+    assert [s.name for s in loader.load(path).systems] == ["A-soft", "A-normal", "B-soft", "B-normal",
                                                              "C-soft", "C-normal"]
     assert sorted(p.name for p in out.iterdir()) == ["estimates.csv", "psd_A.png", "psd_B.png", "psd_C.png",
                                                      "report.md", "rms.csv"]

@@ -12,7 +12,7 @@ from conftest import fmu_path
 from orchestrator.fmi import native
 from orchestrator.errors import ConfigError, SimulationError
 from orchestrator.fmi.master import simulate
-from orchestrator.study.scenario import controller_connections
+from orchestrator.study.fmus import controller_connections
 from orchestrator.fmi.system import Component, Connection, System
 
 ROAD = [Connection("road.front_height", "car.road_height"), Connection("road.front_velocity", "car.road_velocity")]

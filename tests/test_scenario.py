@@ -9,7 +9,8 @@ from pathlib import Path
 import pytest
 
 from conftest import ROOT, fmu_path, scenario_error
-from orchestrator.study import scenario
+from orchestrator.study import load as loader
+from orchestrator.study import overrides
 
 MINIMAL = ROOT / "tests" / "scenarios" / "minimal.toml"
 
@@ -31,7 +32,7 @@ def variant(tmp_path: Path, old: str, new: str) -> Path:
 # --------------------------------------------------------------- valid files
 
 def test_minimal_loads():
-    sc = scenario.load(MINIMAL)
+    sc = loader.load(MINIMAL)
     assert [s.name for s in sc.systems] == ["passive", "asymmetric"]
     assert sc.simulation.samples == 20480
     passive, asym = sc.systems
@@ -45,12 +46,12 @@ def test_minimal_loads():
 
 @pytest.mark.parametrize("name", ["ch3", "ch3-speeds"])
 def test_shipped_scenarios_load(name):
-    sc = scenario.load(ROOT / "scenarios" / f"{name}.toml")
+    sc = loader.load(ROOT / "scenarios" / f"{name}.toml")
     assert all(s.thesis is not None for s in sc.systems)
 
 
 def test_road_spacing_is_lowered_to_make_the_record_one_period():
-    sc = scenario.load(MINIMAL, ["systems.passive.road.V=30"])
+    sc = loader.load(MINIMAL, ["systems.passive.road.V=30"])
     passive = sc.systems[0]
     n = passive.road_parameters["length"] / passive.road_parameters["ds"]
     assert passive.road_parameters["length"] == pytest.approx(30 * 40.96)
@@ -59,7 +60,7 @@ def test_road_spacing_is_lowered_to_make_the_record_one_period():
 
 
 def test_overrides_by_name_and_index():
-    sc = scenario.load(MINIMAL, ["systems.passive.parameters.Cs=2000", "systems[1].road.V=10",
+    sc = loader.load(MINIMAL, ["systems.passive.parameters.Cs=2000", "systems[1].road.V=10",
                                  "simulation.seeds=[4, 5, 6]", "analysis.weighting=wk", "report.timeseries=false"])
     assert sc.systems[0].vehicle_parameters["Cs"] == 2000
     assert sc.systems[1].road_values["V"] == 10
@@ -73,7 +74,7 @@ def test_overrides_by_name_and_index():
     ("a.b=jacobi", "jacobi"), ("a.b=Chapter 3 run", "Chapter 3 run"), ("a.b = 7", 7),
 ])
 def test_override_values_are_toml_else_strings(text, expected):
-    assert scenario.parse_override(text) == ("a.b", expected)
+    assert overrides.parse_override(text) == ("a.b", expected)
 
 
 # ----------------------------------------------------------------- mistakes

@@ -14,7 +14,10 @@ import pandas as pd
 import pytest
 
 from conftest import ROOT, fmu_path, scenario_error
-from orchestrator.study import scenario, run as study
+from orchestrator.study import evaluate
+from orchestrator.study import load as loader
+from orchestrator.study.execute import Executor, Options
+from orchestrator.study.run import run as run_study
 
 SCENARIOS = ROOT / "scenarios"
 #: 2 seeds of 20 s instead of 5 of 100 s: the interval from the seeds, since
@@ -39,9 +42,9 @@ def only(loaded, names, sweeps=()):
 
 def test_condition_b_within_10_percent_of_table_9_1():
     """Passive and semi-active rows; the active row is the thesis's inconsistency (see condB's notes)."""
-    loaded = scenario.load(SCENARIOS / "condB.toml", REDUCED)
+    loaded = loader.load(SCENARIOS / "condB.toml", REDUCED)
     names = ["passive", "cont-variable", "switchable-1", "switchable-2", "adaptive"]
-    result = study.run(only(loaded, names), jobs=1)
+    result = run_study(only(loaded, names), Executor(Options(jobs=1)))
     assert [s.spec.name for s in result.systems] == names
     for system in result.systems:
         for c in ("ACC", "DTL", "SWS"):
@@ -52,10 +55,10 @@ def test_condition_b_within_10_percent_of_table_9_1():
 # ------------------------------------------------------------ Table 6.1
 
 def test_threshold_delay_trends_of_table_6_1():
-    loaded = scenario.load(SCENARIOS / "ch6-delays.toml",
+    loaded = loader.load(SCENARIOS / "ch6-delays.toml",
                            ["simulation.seeds=[1]", "simulation.duration=40.96", "analysis.batches=2"])
     names = [f"threshold{t}ms-ratio0_2" for t in (0, 8, 16)]
-    result = {s.spec.name: s.metrics for s in study.run(only(loaded, names), jobs=1).systems}
+    result = {s.spec.name: s.metrics for s in run_study(only(loaded, names), Executor(Options(jobs=1))).systems}
     acc = [result[n]["ACC"].value for n in names]
     assert acc[0] < acc[1] < acc[2]  # ACC rises with T_th at C_soft/C_hard = 0.2
     assert result[names[2]]["SWS"].value > result[names[0]]["SWS"].value
@@ -63,9 +66,9 @@ def test_threshold_delay_trends_of_table_6_1():
 
 def test_always_hard_switchable_damper_is_the_passive_car():
     """ch5's switchable damper at C_soft = C_hard with an ideal valve gives P's numbers."""
-    loaded = scenario.load(SCENARIOS / "ch5.toml",
+    loaded = loader.load(SCENARIOS / "ch5.toml",
                            ["simulation.seeds=[1]", "simulation.duration=40.96", "analysis.batches=2"])
-    passive, hard = study.run(only(loaded, ["passive", "switchable-1_0"]), jobs=1).systems
+    passive, hard = run_study(only(loaded, ["passive", "switchable-1_0"]), Executor(Options(jobs=1))).systems
     for c in ("ACC", "DTL", "SWS"):
         assert hard.metrics[c].value == pytest.approx(passive.metrics[c].value, rel=1e-9), c
 
@@ -73,21 +76,21 @@ def test_always_hard_switchable_damper_is_the_passive_car():
 # ------------------------------------------------------------ the pool
 
 def test_process_pool_gives_the_in_process_results():
-    loaded = scenario.load(SCENARIOS / "condB.toml", REDUCED + ["sweeps.cv-weights.points=2"])
+    loaded = loader.load(SCENARIOS / "condB.toml", REDUCED + ["sweeps.cv-weights.points=2"])
     small = only(loaded, ["passive", "cont-variable", "switchable-1"], sweeps=["cv-weights"])
-    serial, pooled = study.run(small, jobs=1), study.run(small, jobs=2)
+    serial, pooled = run_study(small, Executor(Options(jobs=1))), run_study(small, Executor(Options(jobs=2)))
     for a, b in zip(serial.systems, pooled.systems):
         assert a.spec.name == b.spec.name
         assert a.metrics == b.metrics and a.per_seed == b.per_seed
         pd.testing.assert_frame_equal(a.first_record, b.first_record, check_exact=True)
     pd.testing.assert_frame_equal(serial.sweeps[0].points, pooled.sweeps[0].points, check_exact=True)
-    assert set(study.PLOT_VARIABLES["ClippedOptimal"]) <= set(serial.systems[1].first_record.columns)
+    assert set(evaluate.PLOT_VARIABLES["ClippedOptimal"]) <= set(serial.systems[1].first_record.columns)
 
 
 # ------------------------------------------------------------ sweeps and claims
 
 def test_ch5_loads_its_curves_and_claims():
-    loaded = scenario.load(SCENARIOS / "ch5.toml")
+    loaded = loader.load(SCENARIOS / "ch5.toml")
     kinds = {s.name: s.kind for s in loaded.sweeps}
     assert kinds == {"passive-d": "passive_workspace", "active": "equal_workspace", "cv-spring": "weights",
                      "cv-spring-q3-1": "weights", "cv-active-minus-spring": "weights"}
@@ -102,9 +105,9 @@ def test_weights_sweep_solves_q2_for_the_workspace(tmp_path):
     """An exact curve (the active law) with q2 solved: every point at the target SWS, as designed."""
     edited = tmp_path / "condB-sws.toml"
     edited.write_text((SCENARIOS / "condB.toml").read_text().replace("q2 = 75.0\n", "sws = 0.017\n"))
-    loaded = scenario.load(edited, REDUCED + ["sweeps.active-weights.q1=[100, 1000]",
+    loaded = loader.load(edited, REDUCED + ["sweeps.active-weights.q1=[100, 1000]",
                                               "sweeps.active-weights.points=2"])
-    (curve,) = study.run(only(loaded, ["active"], sweeps=["active-weights"]), jobs=1).sweeps
+    (curve,) = run_study(only(loaded, ["active"], sweeps=["active-weights"]), Executor(Options(jobs=1))).sweeps
     assert list(curve.points["reason"]) == ["", ""]
     assert curve.points["evaluated"].eq("exact").all()
     np.testing.assert_allclose(curve.points["sws"], 0.017, rtol=1e-3)

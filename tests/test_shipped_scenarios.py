@@ -8,14 +8,16 @@ from __future__ import annotations
 import pytest
 
 from conftest import ROOT
-from orchestrator.study import scenario, run as study
+from orchestrator.study import load as loader
+from orchestrator.study import results
+from orchestrator.study.run import run as run_study
 
 
-def run(name: str, *overrides: str) -> study.StudyResult:
-    return study.run(scenario.load(ROOT / "scenarios" / f"{name}.toml", ["simulation.seeds=[1]", *overrides]))
+def run(name: str, *overrides: str) -> results.StudyResult:
+    return run_study(loader.load(ROOT / "scenarios" / f"{name}.toml", ["simulation.seeds=[1]", *overrides]))
 
 
-def check_against_exact(result: study.SystemResult) -> None:
+def check_against_exact(result: results.SystemResult) -> None:
     assert result.exact is not None, result.spec.name
     for name in ("ACC", "DTL", "SWS"):
         value, lo, hi = result.metrics[name]

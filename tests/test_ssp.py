@@ -13,7 +13,6 @@ import pandas as pd
 import pytest
 from lxml import etree
 
-from orchestrator.study import scenario
 from orchestrator.ssp import load as ssp_load
 from orchestrator.errors import ConfigError
 from orchestrator.fmi.master import simulate
@@ -22,6 +21,7 @@ from orchestrator.ssp.load import default_experiment, load_ssp
 from orchestrator.ssp.run import real_outputs, run_ssp
 from orchestrator.ssp.schema import SSD_NAME, Experiment, validate
 from orchestrator.fmi.system import Connection, System
+from orchestrator.study import load as loader
 
 from conftest import ROOT, fmu_path
 
@@ -39,7 +39,7 @@ def private_cache(tmp_path_factory, monkeypatch):
 
 @pytest.fixture(scope="module")
 def cond_b():
-    return {spec.name: spec for spec in scenario.load(COND_B).systems}
+    return {spec.name: spec for spec in loader.load(COND_B).systems}
 
 
 @pytest.fixture
@@ -135,7 +135,7 @@ def test_export_replaces_an_archive_whole(cond_b, tmp_path):
 @pytest.mark.parametrize("path, name", [(CH3, "passive-asymmetric"), (COND_B, "switchable-1"), (COND_B, "active"),
                                         (COND_B, "adaptive")])
 def test_round_trip_scenario_ssp_orchestrator_gives_identical_results(path, name, tmp_path):
-    spec = next(s for s in scenario.load(path).systems if s.name == name)
+    spec = next(s for s in loader.load(path).systems if s.name == name)
     system = spec.build(seed=4)
     archive = export_scenario(path, tmp_path / f"{name}.ssp", system_name=name, seed=4)
     loaded = load_ssp(archive)
@@ -149,7 +149,7 @@ def test_round_trip_scenario_ssp_orchestrator_gives_identical_results(path, name
 
 def test_default_experiment_round_trip(tmp_path):
     archive = export_scenario(COND_B, tmp_path / "b.ssp", system_name="passive")
-    sim = scenario.load(COND_B).simulation
+    sim = loader.load(COND_B).simulation
     assert default_experiment(archive) == Experiment(0.0, sim.stop_time, sim.step, sim.mode)
 
 

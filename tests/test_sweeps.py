@@ -19,7 +19,13 @@ import pytest
 
 from conftest import ROOT, fmu_path, scenario_error
 from orchestrator.analysis import linear, road_spectra
-from orchestrator.study import scenario, run as study, sweeps
+from orchestrator.study import claims
+from orchestrator.study import load as loader
+from orchestrator.study.execute import Executor, Options
+from orchestrator.study.execute import digest
+from orchestrator.study.kinds import design_spec
+from orchestrator.study.kinds import design_sweep
+from orchestrator.study.run import run as run_study
 
 HEAD = """
 title = "test sweeps"
@@ -110,7 +116,7 @@ subject = "grid.C_hard=2380"
 reference = "grid.C_hard=1320"
 acc = [-1.0, 1.0]
 """)
-    sc = scenario.load(path, ['sweeps.grid.axes={ "controller_parameters.soft_ratio" = [1.0, 0.6, 0.3], '
+    sc = loader.load(path, ['sweeps.grid.axes={ "controller_parameters.soft_ratio" = [1.0, 0.6, 0.3], '
                               '"controller_parameters.C_hard" = [1320.0, 2380.0] }'])
     spec = sc.sweeps[0]
     assert len(spec.cases) == 6 and spec.curve_names == ("C_hard=1320", "C_hard=2380")
@@ -122,14 +128,14 @@ acc = [-1.0, 1.0]
 # ---------------------------------------------------------- evaluations
 
 def test_exact_grid_matches_linear_criteria(tmp_path):
-    sc = scenario.load(write(tmp_path, """
+    sc = loader.load(write(tmp_path, """
 [[sweeps]]
 name = "g"
 kind = "grid"
 system = "passive"
 axes = { "parameters.Ks" = [5000.0, 22000.0], "parameters.d" = [0.2, 0.6], "road.V" = [10.0, 30.0] }
 """))
-    result = sweeps.run(sc.sweeps[0], sc)
+    result = design_sweep.run(sc.sweeps[0], sc, Executor())
     assert (result.points["evaluated"] == "exact").all() and len(result.points) == 8
     road = road_spectra.SingleSlope(G=5e-6, p=2.5, n_co=0.005)
     for _, row in result.points.iterrows():
@@ -141,34 +147,34 @@ axes = { "parameters.Ks" = [5000.0, 22000.0], "parameters.d" = [0.2, 0.6], "road
 
 
 def test_store_resumes_and_failed_points_are_recorded(tmp_path, monkeypatch):
-    sc = scenario.load(write(tmp_path, SWITCHABLE_GRID.format(ratios="[1.0, 0.5, 0.2]")))
+    sc = loader.load(write(tmp_path, SWITCHABLE_GRID.format(ratios="[1.0, 0.5, 0.2]")))
     spec = sc.sweeps[0]
-    real = sweeps.evaluate_point
+    real = design_sweep.evaluate_point
 
     def flaky(spec, point, scenario):
         if point["controller_parameters.soft_ratio"] == 0.5 and point["controller_parameters.C_hard"] == 2380.0:
             raise RuntimeError("valve\nstuck")
         return real(spec, point, scenario)
 
-    monkeypatch.setattr(sweeps, "evaluate_point", flaky)
-    opts = sweeps.Options(store=tmp_path / "store")
-    first = sweeps.run(spec, sc, jobs=1, opts=opts)
+    monkeypatch.setattr(design_sweep, "evaluate_point", flaky)
+    stored = Executor(Options(jobs=1, store=tmp_path / "store"))
+    first = design_sweep.run(spec, sc, stored)
     failed = first.points[first.points["status"] == "failed"]
     assert len(failed) == 1 and failed["reason"].iloc[0] == "failed: RuntimeError: valve stuck"
     assert first.ran == 6 and first.from_store == 0 and len(first.usable) == 5
     assert first.points["evaluated"].eq("co-simulated").sum() == 5
 
-    monkeypatch.setattr(sweeps, "evaluate_point", lambda *a: pytest.fail("a stored point ran again"))
-    again = sweeps.run(spec, sc, jobs=1, opts=opts)
+    monkeypatch.setattr(design_sweep, "evaluate_point", lambda *a: pytest.fail("a stored point ran again"))
+    again = design_sweep.run(spec, sc, stored)
     assert again.ran == 0 and again.from_store == 6
     pd.testing.assert_frame_equal(first.points, again.points)
     lines = (tmp_path / "store" / "grid.jsonl").read_text().splitlines()
-    assert json.loads(lines[0])["digest"] == sweeps.digest(spec, sc) and len(lines) == 7
+    assert json.loads(lines[0])["digest"] == digest(design_sweep.described(spec, sc)) and len(lines) == 7
 
     # other settings: the store starts afresh
-    changed = scenario.load(write(tmp_path, SWITCHABLE_GRID.format(ratios="[1.0, 0.5, 0.2]"), duration=40.96))
-    monkeypatch.setattr(sweeps, "evaluate_point", real)
-    fresh = sweeps.run(changed.sweeps[0], changed, jobs=1, opts=opts)
+    changed = loader.load(write(tmp_path, SWITCHABLE_GRID.format(ratios="[1.0, 0.5, 0.2]"), duration=40.96))
+    monkeypatch.setattr(design_sweep, "evaluate_point", real)
+    fresh = design_sweep.run(changed.sweeps[0], changed, stored)
     assert fresh.ran == 6 and "starting afresh" in fresh.notes[0]
 
 
@@ -204,13 +210,13 @@ def test_a_killed_sweep_resumes_with_no_point_lost_or_run_twice(tmp_path):
 
 def test_dask_local_cluster_gives_the_process_pool_results(tmp_path):
     distributed = pytest.importorskip("distributed")
-    sc = scenario.load(write(tmp_path, SWITCHABLE_GRID.format(ratios="[1.0, 0.3]")))
+    sc = loader.load(write(tmp_path, SWITCHABLE_GRID.format(ratios="[1.0, 0.3]")))
     spec = sc.sweeps[0]
-    pool = sweeps.run(spec, sc, jobs=2, opts=sweeps.Options())
+    pool = design_sweep.run(spec, sc, Executor(Options(jobs=2)))
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                                   dashboard_address=None, protocol="tcp") as cluster:
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
-        on_dask = sweeps.run(spec, sc, jobs=2, opts=sweeps.Options(scheduler=cluster.scheduler_address))
+        on_dask = design_sweep.run(spec, sc, Executor(Options(jobs=2, scheduler=cluster.scheduler_address)))
     columns = ["controller_parameters.soft_ratio", "controller_parameters.C_hard", "acc", "dtl", "sws", "status"]
     assert (on_dask.points["status"] == "done").all()
     pd.testing.assert_frame_equal(pool.points[columns], on_dask.points[columns])
@@ -234,13 +240,13 @@ def test_cli_scheduler_mistakes_are_one_line(tmp_path, capsys):
 
 
 def test_study_run_dispatches_grid_sweeps(tmp_path):
-    sc = scenario.load(write(tmp_path, """
+    sc = loader.load(write(tmp_path, """
 [[sweeps]]
 name = "g"
 kind = "list"
 system = "passive"
 cases = [{ "parameters.Ks" = 10000.0, "parameters.d" = 0.5 }, { "parameters.Ks" = 22000.0, "parameters.d" = 0.28 }]
 """))
-    result = study.run(sc, jobs=1)
-    assert isinstance(result.sweeps[0], sweeps.DesignSweepResult)
-    assert list(study.curves(result)) == ["g"] and len(study.curve_table(result)) == 2
+    result = run_study(sc, Executor(Options(jobs=1)))
+    assert isinstance(result.sweeps[0], design_spec.DesignSweepResult)
+    assert list(claims.curves(result)) == ["g"] and len(claims.curve_table(result)) == 2

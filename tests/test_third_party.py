@@ -29,13 +29,13 @@ import pandas as pd
 import pytest
 
 from orchestrator.ssp import ecos
-from orchestrator.study import scenario
 from orchestrator.ssp.ecos import CSV_RESOLUTION, run_ecos
 from orchestrator.errors import ConfigError
 from orchestrator.fmi.master import simulate
 from orchestrator.ssp.export import export_ssp
 from orchestrator.ssp.run import real_outputs
 from orchestrator.fmi.system import System, model_description
+from orchestrator.study import load as loader
 
 from conftest import MODEL_NAMES, ROOT
 
@@ -64,8 +64,8 @@ def cond_b():
     # The record length sets the road's period and so its profile: pin it, so these
     # runs do not change when condB's own duration does.
     pinned = ["simulation.duration=100.0", "analysis.batches=4"]
-    systems = {spec.name: spec for spec in scenario.load(ROOT / "scenarios" / "condB.toml", pinned).systems}
-    systems.update({spec.name: spec for spec in scenario.load(ROOT / "tests" / "scenarios" / "half_cars.toml").systems})
+    systems = {spec.name: spec for spec in loader.load(ROOT / "scenarios" / "condB.toml", pinned).systems}
+    systems.update({spec.name: spec for spec in loader.load(ROOT / "tests" / "scenarios" / "half_cars.toml").systems})
     return systems
 
 

@@ -16,11 +16,15 @@ import pytest
 from conftest import fmu_path
 from orchestrator.analysis import contour, half_car, linear, road_spectra
 from orchestrator.identify import fit as identify
-from orchestrator.report import write as report, sweeps as sweep_report
-from orchestrator.study import scenario, run as study
-from orchestrator.study import sweeps
 from orchestrator.errors import ConfigError
-from orchestrator.study.scenario import thesis_tables
+from orchestrator.data import thesis_tables
+from orchestrator.study import document
+from orchestrator.study import evaluate
+from orchestrator.study import load as loader
+from orchestrator.study.execute import Executor, Options
+from orchestrator.study.kinds import design_report
+from orchestrator.study.kinds import design_sweep
+from orchestrator.study.run import run as run_study
 
 ROAD = road_spectra.SingleSlope(G=5e-6, p=2.5, n_co=0.005)
 V = 20.0
@@ -87,10 +91,10 @@ def test_flipped_law_is_refused_by_the_quarter_car_criteria():
     model = closed_loop(FLIPPED)
     expected = rightmost(model.A)
     assert expected.real > 3.0  # the premise: the flipped law is unstable
-    for evaluate in (lambda: linear.criteria(model, ROAD, V), lambda: linear.rms(model, ROAD, V, "body_acc"),
+    for criterion in (lambda: linear.criteria(model, ROAD, V), lambda: linear.rms(model, ROAD, V, "body_acc"),
                      lambda: linear.band_mean_square(model, ROAD, V, "tyre_load")):
         with pytest.raises(linear.UnstableClosedLoop) as info:
-            evaluate()
+            criterion()
         assert info.value.eigenvalue == pytest.approx(expected, rel=1e-12)
         assert isinstance(info.value, ArithmeticError)
         assert str(info.value) == f"unstable closed loop (rightmost eigenvalue {expected:+.3g} 1/s)"
@@ -141,18 +145,18 @@ def test_a_destabilising_half_car_law_is_refused():
 # ------------------------------------------------------------- study level
 
 def test_study_and_report_say_unstable_closed_loop_never_a_number(tmp_path):
-    sc = scenario.load(write(tmp_path))
+    sc = loader.load(write(tmp_path))
     spec = sc.systems[0]
-    expected = rightmost(study.linear_model(spec).A)
+    expected = rightmost(evaluate.linear_model(spec).A)
     with pytest.raises(linear.UnstableClosedLoop):
-        study._exact(spec, np.linspace(0.0, 20.0, 11), sc.analysis)
-    result = study.run(sc, jobs=1)
+        evaluate.exact_criteria(spec, np.linspace(0.0, 20.0, 11), sc.analysis)
+    result = run_study(sc, Executor(Options(jobs=1)))
     flipped = result.systems[0]
     assert flipped.exact is None and flipped.exact_spectra is None
     assert flipped.unstable == pytest.approx(expected, rel=1e-12)
 
     out = tmp_path / "out"
-    report.write(result, out)
+    document.write(result, out)
     verdict = f"unstable closed loop (rightmost eigenvalue {expected:+.3g} 1/s)"
     rows = [line for line in (out / "report.md").read_text().splitlines()
             if line.startswith(("| flipped | ACC", "| flipped | DTL", "| flipped | SWS"))]
@@ -169,9 +173,9 @@ def test_study_and_report_say_unstable_closed_loop_never_a_number(tmp_path):
 
 
 def test_a_stable_system_has_no_note(tmp_path):
-    result = study.run(scenario.load(write(tmp_path, name="design", gains=DESIGN)), jobs=1)
+    result = run_study(loader.load(write(tmp_path, name="design", gains=DESIGN)), Executor(Options(jobs=1)))
     assert result.systems[0].unstable is None and result.systems[0].exact is not None
-    table = report.metrics_table(result)
+    table = document.metrics_table(result)
     assert "exact_note" not in table and np.isfinite(table["exact_ACC"]).all()
 
 
@@ -193,8 +197,8 @@ parameter = "controller_parameters.K_wheel_velocity"
 
 
 def test_exact_sweep_sets_unstable_points_aside_and_ranks_only_stable_ones(tmp_path):
-    sc = scenario.load(write(tmp_path, GRID))
-    result = sweeps.run(sc.sweeps[0], sc)
+    sc = loader.load(write(tmp_path, GRID))
+    result = design_sweep.run(sc.sweeps[0], sc, Executor())
     points = result.points
     assert len(points) == 12 and (points["evaluated"] == "exact").all() and (points["status"] == "done").all()
     kbv, kwv = "controller_parameters.K_body_velocity", "controller_parameters.K_wheel_velocity"
@@ -219,18 +223,18 @@ def test_exact_sweep_sets_unstable_points_aside_and_ranks_only_stable_ones(tmp_p
         own = stable[stable[kwv] == row["K_wheel_velocity"]]
         assert row["least ACC (m/s^2)"] == pytest.approx(own["acc"].min())
         assert row["first ACC (m/s^2)"] == pytest.approx(own.sort_values(kbv)["acc"].iloc[0])
-    text = "\n".join(sweep_report.markdown(result))
+    text = "\n".join(design_report.markdown(result))
     assert "6 with an unstable closed loop" in text and "6 not used in all" in text
-    sweep_report.write(result, tmp_path)
+    design_report.write(result, tmp_path)
     written = pd.read_csv(tmp_path / "kbv.csv")
     assert written["acc"].isna().sum() == 6 and written["reason"].str.startswith("unstable closed loop").sum() == 6
 
 
 def test_stored_unstable_points_keep_their_reason(tmp_path):
-    sc = scenario.load(write(tmp_path, GRID))
-    with sweeps.using(sweeps.Options(store=tmp_path / "store")):
-        first = sweeps.run(sc.sweeps[0], sc)
-        again = sweeps.run(sc.sweeps[0], sc)
+    sc = loader.load(write(tmp_path, GRID))
+    stored = Executor(Options(store=tmp_path / "store"))
+    first = design_sweep.run(sc.sweeps[0], sc, stored)
+    again = design_sweep.run(sc.sweeps[0], sc, stored)
     assert again.from_store == 12 and again.ran == 0
     assert again.points["reason"].str.startswith("unstable closed loop").sum() == 6
     pd.testing.assert_frame_equal(first.points, again.points)
@@ -261,8 +265,8 @@ rtol = 0.01
 
 
 def test_exact_contour_solves_only_stable_members(tmp_path):
-    sc = scenario.load(write(tmp_path, CONTOUR))
-    result = sweeps.run(sc.sweeps[0], sc)
+    sc = loader.load(write(tmp_path, CONTOUR))
+    result = design_sweep.run(sc.sweeps[0], sc, Executor())
     kwv, kbv = "controller_parameters.K_wheel_velocity", "controller_parameters.K_body_velocity"
     points = result.points.set_index(kwv)
     for value in (500.0, 1000.0):  # unstable over the whole range: the search meets it at once
@@ -279,7 +283,7 @@ def test_exact_contour_solves_only_stable_members(tmp_path):
     assert set(chosen["K_wheel_velocity"]) <= {-444.433, -200.0}
     off = result.findings[1]
     assert off.verdict == "not reproduced" and "unstable closed loop (rightmost eigenvalue" in off.why
-    assert "2 with an unstable closed loop" in "\n".join(sweep_report.markdown(result))
+    assert "2 with an unstable closed loop" in "\n".join(design_report.markdown(result))
 
 
 # --------------------------------------------------------------- identify

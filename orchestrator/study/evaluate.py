@@ -45,7 +45,7 @@ from orchestrator.study.results import SystemResult
 from orchestrator.study.spec import CRITERIA, CRITERIA_OUTPUTS, WIRINGS, Scenario, SystemSpec, criteria_outputs
 
 __all__ = ["linear_model", "road_psd", "plot_variables", "PLOT_VARIABLES", "SeedResult", "simulate_seed",
-           "simulate_system", "combine_seeds", "evaluate", "design_and_evaluate", "Unusable", "KILO"]
+           "simulate_system", "combine_seeds", "exact_criteria", "evaluate", "design_and_evaluate", "Unusable", "KILO"]
 
 #: The linear model's output for each criterion.
 LINEAR_OUTPUTS = {"ACC": "body_acc", "DTL": "tyre_load", "SWS": "suspension_deflection"}
@@ -188,7 +188,7 @@ def combine_seeds(spec: SystemSpec, seeds: list[SeedResult], scenario: Scenario)
     spectra = {"ACC": acc * psd_weight(f, a.weighting), "DTL": load * SCALE["DTL"] ** 2}
 
     try:
-        exact, exact_spectra = _exact(spec, f, a)
+        exact, exact_spectra = exact_criteria(spec, f, a)
         unstable = None
     except linear.UnstableClosedLoop as exc:
         exact, exact_spectra, unstable = None, None, exc.eigenvalue
@@ -196,7 +196,7 @@ def combine_seeds(spec: SystemSpec, seeds: list[SeedResult], scenario: Scenario)
                         spectra=spectra, exact_spectra=exact_spectra, first_record=seeds[0].record, batch_ms=batch_ms,
                         unstable=unstable)
 
-def _exact(spec: SystemSpec, f: np.ndarray, a) -> tuple[dict | None, dict | None]:
+def exact_criteria(spec: SystemSpec, f: np.ndarray, a) -> tuple[dict | None, dict | None]:
     """Exact criteria and spectra (on the grid f) of a linear system on a generated road, else (None, None).
     A half car's are at the end its result is about, with the rear road exactly delayed. Raises
     linear.UnstableClosedLoop for a linear system that is unstable."""

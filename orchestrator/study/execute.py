@@ -205,9 +205,9 @@ class Executor:
                  for k, (args, label) in enumerate(zip(tasks, labels))]
 
         def finished(task: Task, record) -> bool:
-            k = int(task.key)
-            outcomes[k] = record
-            self.say(f"[{len(outcomes)}/{len(tasks)}] {task.label} done")
+            outcomes[int(task.key)] = record
+            if record[0]:
+                self.say(f"[{len(outcomes)}/{len(tasks)}] {task.label} done")
             return record[0]  # a failure stops the rest
 
         self._dispatch(keyed, finished, raw=True)

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import json
 import math
-import re
-import tomllib
 from pathlib import Path
 
 from orchestrator.analysis import road_spectra
@@ -26,6 +24,7 @@ from orchestrator.study.kinds import registry as kinds
 from orchestrator.study import values as read
 from orchestrator.study.fmus import FMU_DIR, ROAD_FMU, controller_connections, fmu_names, fmu_parameters, vehicle_ends
 from orchestrator.study.kinds.common import CLAIM_KEYS, Scope
+from orchestrator.study.overrides import PARAMETERS, apply_override, parse_override
 from orchestrator.study.roads import ROAD_SET_BY_STUDY, one_period
 from orchestrator.study.spec import (
     ANALYSIS_KINDS,
@@ -42,7 +41,7 @@ from orchestrator.study.spec import (
 )
 from orchestrator.study.thesis import THESIS_KEYS, thesis_reference
 
-__all__ = ["load", "parse_override", "SCHEMA", "DEFLECTION_MARGIN", "RESERVED_NAMES"]
+__all__ = ["load", "SCHEMA", "DEFLECTION_MARGIN", "RESERVED_NAMES"]
 
 #: A vehicle FMU stops the run when a deflection passes its deflection_limit (a diverging response);
 #: where the road makes its 10 m default too tight, the loader sets it to this many times the road's
@@ -58,7 +57,6 @@ RESERVED_NAMES = ("metrics", "report", "timeseries", "curves", "acc_dtl")
 # The schema: a dict is a table with exactly these keys, None a value, PARAMETERS
 # a table of FMU parameters (its keys are checked against the FMU), a one-item
 # list an array of such tables. Both validation and `--set` walk it.
-PARAMETERS = "parameters"
 
 SCHEMA = {
     "title": None,
@@ -402,74 +400,8 @@ def _target(ctx, value, path, systems, sweeps) -> Target:
                                      f"name one, e.g. {sweep_name}.{laws[0]}")
     return Target(label=value, sweep=sweep_name, curve=curve or (laws[0] if laws else None))
 
-def parse_override(text: str) -> tuple[str, object]:
-    """'simulation.duration=20.48' -> ('simulation.duration', 20.48): the value
-    is read as a TOML value (number, boolean, array, inline table), else kept
-    as a string."""
-    key, eq, raw = text.partition("=")
-    if not eq or not key.strip():
-        raise ConfigError(f"--set {text}: expected key.path=value, e.g. simulation.duration=20.48")
-    raw = raw.strip()
-    try:
-        value = tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = raw
-    return key.strip(), value
 
-def _tokens(path: str) -> list:
-    tokens = []
-    for part in path.split("."):
-        match = re.fullmatch(r"([^\[\]]*)((?:\[\d+\])*)", part)
-        if not match or not (match.group(1) or match.group(2)):
-            raise ConfigError(f"--set: {path}: not a key path (write e.g. systems.passive.parameters.Cs)")
-        if match.group(1):
-            tokens.append(match.group(1))
-        tokens += [int(i) for i in re.findall(r"\[(\d+)\]", match.group(2))]
-    return tokens
-
-def _apply_override(raw: dict, path: str, value) -> str:
-    """Set one dotted key in the raw scenario; returns its canonical path."""
-    def fail(at, allowed):
-        return ConfigError(f"--set: {at} = {read.show(value)}: {allowed}")
-
-    node, schema, canonical = raw, SCHEMA, ""
-    tokens = _tokens(path)
-    for i, token in enumerate(tokens):
-        last = i == len(tokens) - 1
-        if isinstance(schema, list):  # an array of tables (systems, sweeps): by index or by name
-            entry = str(tokens[i - 1]).removesuffix("s")
-            names = [str(s.get("name")) for s in node if isinstance(s, dict)]
-            if isinstance(token, int) or str(token).isdigit():
-                index = int(token)
-            else:
-                index = names.index(token) if token in names else None
-            if index is None or not 0 <= index < len(node):
-                raise fail(f"{canonical}.{token}" if canonical else token,
-                           f"no such {entry}{did_you_mean(str(token), names)}; {entry}s: {', '.join(names)}")
-            canonical += f"[{index}]"
-            if last:
-                raise fail(canonical, f"a whole {entry} cannot be set; set one of its keys")
-            node, schema = node[index], schema[0]
-            continue
-        key_path = read.join(canonical, str(token))
-        if schema is None:
-            raise fail(key_path, f"{canonical} is a value, not a table")
-        if not isinstance(node, dict):
-            raise fail(key_path, f"{canonical} is {read.show(node)}, not a table; set {canonical} itself")
-        if schema is not PARAMETERS and token not in schema:
-            raise fail(key_path, f"unknown key{did_you_mean(str(token), schema)}; allowed keys: {', '.join(schema)}")
-        child = None if schema is PARAMETERS else schema[token]
-        if last:
-            if isinstance(child, list):
-                raise fail(key_path, f"the {token} cannot be replaced; set one key of one entry")
-            node[token] = value
-            return key_path
-        if token not in node:
-            if isinstance(child, list):
-                raise fail(key_path, f"the scenario has no {token}")
-            node[token] = {}
-        node, schema, canonical = node[token], child, key_path
-    return canonical
+# ------------------------------------------------------------------------ load
 
 def load(path, overrides=(), fmu_dir: Path = FMU_DIR) -> Scenario:
     """Read, override and validate a scenario file.
@@ -492,7 +424,7 @@ def load(path, overrides=(), fmu_dir: Path = FMU_DIR) -> Scenario:
     file = str(path)
     raw = read.toml_file(path, "scenario file")
 
-    applied = [_apply_override(raw, *parse_override(text)) for text in overrides]
+    applied = [apply_override(raw, *parse_override(text), SCHEMA) for text in overrides]
     ctx = read.Context(file, applied)
 
     read.keys(ctx, raw, SCHEMA, "")

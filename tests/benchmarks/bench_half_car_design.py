@@ -30,7 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # run from anywher
 
 from bench_design import report, timed  # noqa: E402 (this folder: the same timing and line format)
 from orchestrator.control import half_car as ch  # noqa: E402
-from orchestrator.study.scenario import thesis_tables  # noqa: E402
+from orchestrator.data import thesis_tables  # noqa: E402
 
 K_AC = np.array(thesis_tables()["eq7.49.K_AC"]["K"])  # eq 7.49 as printed
 

@@ -34,7 +34,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))  # run from anywhere without installing
 
 from orchestrator.fmi.master import simulate  # noqa: E402
-from orchestrator.study.scenario import controller_connections  # noqa: E402
+from orchestrator.study.fmus import controller_connections  # noqa: E402
 from orchestrator.fmi.system import Component, Connection, System  # noqa: E402
 
 STEP = 1e-3

@@ -11,7 +11,7 @@
   several runs each, and the speed-up, against 1.8x; beside it, as a control, the
   machine's own scaling (a fixed busy loop in 2 processes at once against 1).
 
-Nothing is stored (Options(store=None)); results/bench/bench_sweeps.csv gets the medians.
+Nothing is stored (an Executor's Options have no store by default); results/bench/bench_sweeps.csv gets the medians.
 """
 
 from __future__ import annotations
@@ -23,11 +23,13 @@ import statistics
 import sys
 import time
 from pathlib import Path
+from orchestrator.study import load as loader
+from orchestrator.study.execute import Executor, Options
+from orchestrator.study.kinds import design_sweep
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))  # run from anywhere without installing
 
-from orchestrator.study import scenario, sweeps
 
 EXACT_BUDGET_S = 5.0
 SPEEDUP_TARGET = 1.8
@@ -60,32 +62,31 @@ def main() -> int:
     parser.add_argument("--cosim-runs", type=int, default=3, help="runs of the co-simulated sweep per worker count")
     parser.add_argument("--points", type=int, default=24, help="points of the co-simulated sweep (default 24)")
     args = parser.parse_args()
-    none = sweeps.Options(store=None)
     rows = []
 
-    sc = scenario.load(ROOT / "scenarios" / "ch3-contour.toml", [GRID, CONTOUR])
+    sc = loader.load(ROOT / "scenarios" / "ch3-contour.toml", [GRID, CONTOUR])
     grid = next(s for s in sc.sweeps if s.name == "fig32")
     contour = next(s for s in sc.sweeps if s.name == "fig33")
     assert len(grid.cases) == 1000 and len(contour.cases) == 1000
-    sweeps.run(grid, sc, opts=none)  # warm-up: imports, FMU descriptions
-    times = timed(lambda: sweeps.run(grid, sc, opts=none), args.runs)
+    design_sweep.run(grid, sc, Executor())  # warm-up: imports, FMU descriptions
+    times = timed(lambda: design_sweep.run(grid, sc, Executor()), args.runs)
     line("1000-point exact grid, passive car (Ks x d)", times, EXACT_BUDGET_S)
     rows.append(("exact grid 1000 points", statistics.median(times), EXACT_BUDGET_S))
-    times = timed(lambda: sweeps.run(contour, sc, opts=none), args.runs)
+    times = timed(lambda: design_sweep.run(contour, sc, Executor()), args.runs)
     line("1000-point exact contour (d solved for SWS = 0.029 m)", times, EXACT_BUDGET_S)
     rows.append(("exact contour 1000 points", statistics.median(times), EXACT_BUDGET_S))
 
     ratios = [round(1.0 - 0.9 * k / (args.points // 2 - 1), 6) for k in range(args.points // 2)]
-    sw = scenario.load(ROOT / "scenarios" / "ch5-switchable.toml", [
+    sw = loader.load(ROOT / "scenarios" / "ch5-switchable.toml", [
         f'sweeps.fig59.axes={{ "controller_parameters.soft_ratio" = {ratios}, '
         '"controller_parameters.C_hard" = [1320.0, 2380.0] }'])
     cosim = sw.sweeps[0]
     print(f"co-simulated grid: {len(cosim.cases)} points of {sw.simulation.stop_time:g} s at "
           f"{sw.simulation.step * 1e3:g} ms, {os.cpu_count()} CPUs", flush=True)
-    sweeps.run(dataclasses_replace_cases(cosim, 2), sw, jobs=1, opts=none)  # warm-up: the native core's build
+    design_sweep.run(dataclasses_replace_cases(cosim, 2), sw, Executor(Options(jobs=1)))  # warm-up: the native core's build
     medians = {}
     for jobs in (1, 2):
-        times = timed(lambda: sweeps.run(cosim, sw, jobs=jobs, opts=none), args.cosim_runs)
+        times = timed(lambda: design_sweep.run(cosim, sw, Executor(Options(jobs=jobs))), args.cosim_runs)
         line(f"co-simulated grid on {jobs} worker{'s' if jobs > 1 else ''}", times)
         medians[jobs] = statistics.median(times)
         rows.append((f"co-simulated grid {len(cosim.cases)} points, {jobs} workers", medians[jobs], ""))
@@ -145,7 +146,7 @@ def dataclasses_replace_cases(spec, n, start=0):
 
 
 def _run_serially(spec, sw):
-    sweeps.run(spec, sw, jobs=1, opts=sweeps.Options(store=None))
+    design_sweep.run(spec, sw, Executor(Options(jobs=1)))
 
 
 def _in_two_processes(specs, sw) -> None:

@@ -39,7 +39,7 @@ from orchestrator.study.kinds.common import short
 from orchestrator.study.kinds.design_points import derived_values, evaluate_point, exact_batch, is_exact, solve_point
 from orchestrator.study.kinds.design_spec import DesignSweepResult, DesignSweepSpec, value_text
 
-__all__ = ["KINDS", "parse", "run", "curves", "write", "markdown"]
+__all__ = ["KINDS", "parse", "run", "described", "curves", "write", "markdown"]
 
 KINDS = {
     "grid": ("name", "kind", "system", "axes", "curve", "design", "weights", "alpha", "sws_limit", "claims"),
@@ -51,7 +51,7 @@ ON_ACC_DTL = True   # a sweep of it calls for the study's ACC-DTL plot
 parse = design_parse.parse
 
 
-def _described(spec: DesignSweepSpec, scenario) -> dict:
+def described(spec: DesignSweepSpec, scenario) -> dict:
     """What every point's value depends on, bar the point (the point store's digest)."""
     base = spec.system
     fmus = [base.road_fmu, base.vehicle_fmu] + ([base.controller_fmu] if base.controller_fmu else [])
@@ -72,7 +72,7 @@ def _described(spec: DesignSweepSpec, scenario) -> dict:
 
 def run(spec: DesignSweepSpec, scenario, executor: Executor) -> DesignSweepResult:
     """Run a grid, list or contour sweep (see the module doc) and check its claims."""
-    store = executor.store(spec.name, _described(spec, scenario))
+    store = executor.store(spec.name, described(spec, scenario))
     try:
         before = len(store.records)
         if spec.kind == "contour":
