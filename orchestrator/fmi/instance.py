@@ -55,6 +55,16 @@ class FmuInstance:
             at = "" if self.time is None else f" at t = {self.time:.9g} s"
             raise SimulationError(f"component '{self.name}' ({self.md.modelName}): {what}{at} failed: {detail}") from None
 
+    def get_array(self, kind: str, vrs, values) -> None:
+        """fmi2Get<kind> of len(values) variables into the ctypes array `values`."""
+        name = f"fmi2Get{kind}"
+        self.call(name, getattr(self.slave, name), self.c, vrs, len(values), values)
+
+    def set_array(self, kind: str, vrs, values) -> None:
+        """fmi2Set<kind> of len(values) variables from the ctypes array `values`."""
+        name = f"fmi2Set{kind}"
+        self.call(name, getattr(self.slave, name), self.c, vrs, len(values), values)
+
     def set_values(self, values: dict) -> None:
         """Set variables by name, each with the fmi2Set function of its type."""
         for name, value in values.items():

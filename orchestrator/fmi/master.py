@@ -1,12 +1,13 @@
 """The fixed-step co-simulation master.
 
 At each communication point the master reads outputs and sets the inputs
-they feed in the order the FMUs' declared dependencies (ModelStructure)
-give, so an output that depends directly on an input sees the value set at
+they feed (Real, Integer, Boolean and Enumeration values, each with the
+fmi2Get/Set functions of its kind) in the order the FMUs' declared
+dependencies (ModelStructure) give, so an output that depends directly on an input sees the value set at
 the same instant: a controller's force reaches the plant with no hidden
 one-step delay. Where the source FMU provides output derivatives and the
 target can interpolate inputs, the derivatives are passed on. Then the
-chosen variables are recorded and every FMU steps.
+variables of the Recording are recorded and every FMU steps.
 
 `mode="jacobi"` is the plain scheme other masters use: every input is taken
 from the outputs as they were before any input was set at this point.
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import shutil
 import tempfile
+from collections.abc import Callable
 from ctypes import POINTER, byref, c_double, c_int, c_uint
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,13 +32,18 @@ from fmpy import extract
 from orchestrator.fmi import native
 from orchestrator.errors import ConfigError, SimulationError
 from orchestrator.fmi.instance import FmuInstance
+from orchestrator.fmi.recording import Recording
 from orchestrator.fmi.system import System, model_description, split_name
+from orchestrator.fmi.value_kinds import C_TYPE, KIND
 
 MODES = ("ordered", "jacobi")
 
+#: progress(steps done, total steps): called with 0 before the first step, then as steps complete
+Progress = Callable[[int, int], None]
 
-def _reals(values) -> "c_double * n":
-    return (c_double * len(values))(*values)
+
+def _array(kind: str, values) -> "c_double * n | c_int * n":
+    return (C_TYPE[kind] * len(values))(*values)
 
 
 def _refs(values) -> "c_uint * n":
@@ -57,11 +64,12 @@ class _Target:
 
 @dataclass
 class _Transfer:
-    """Read some Real outputs of one instance and pass them to connected inputs."""
+    """Read some outputs of one kind of one instance and pass them to connected inputs."""
 
     source: FmuInstance
+    kind: str                # of value_kinds.KIND: which fmi2Get/Set functions carry them
     vrs: object              # c_uint array of the outputs
-    values: object           # c_double array they are read into
+    values: object           # array of the kind's C type they are read into
     orders: object | None    # derivative orders (all 1) when derivatives are passed
     derivatives: object | None
     targets: list            # of _Target
@@ -113,16 +121,17 @@ def transfer_order(system: System) -> list[str]:
 
 
 def _plan(system: System, instances: dict[str, FmuInstance], order: list[str]) -> list[_Transfer]:
-    """Group the ordered sources into transfers: consecutive outputs of one instance are read together."""
-    groups: list[tuple[str, list[str]]] = []
+    """Group the ordered sources into transfers: consecutive outputs of one kind of one instance are read together."""
+    groups: list[tuple[str, str, list[str]]] = []
     for src in order:
         comp, var = split_name(src)
-        if groups and groups[-1][0] == comp:
-            groups[-1][1].append(var)
+        kind = KIND[instances[comp].variables[var].type]
+        if groups and groups[-1][:2] == (comp, kind):
+            groups[-1][2].append(var)
         else:
-            groups.append((comp, [var]))
+            groups.append((comp, kind, [var]))
     plan = []
-    for comp, names in groups:
+    for comp, kind, names in groups:
         inst = instances[comp]
         vrs = [inst.variables[n].valueReference for n in names]
         targets: dict[str, tuple[list[int], list[int], list[float], list[float]]] = {}
@@ -135,9 +144,9 @@ def _plan(system: System, instances: dict[str, FmuInstance], order: list[str]) -
                     idx.append(k)
                     factor.append(conn.factor)
                     offset.append(conn.offset)
-        with_derivatives = inst.output_derivative_order >= 1
+        with_derivatives = kind == "Real" and inst.output_derivative_order >= 1
         plan.append(_Transfer(
-            source=inst, vrs=_refs(vrs), values=(c_double * len(vrs))(),
+            source=inst, kind=kind, vrs=_refs(vrs), values=(C_TYPE[kind] * len(vrs))(),
             orders=(c_int * len(vrs))(*([1] * len(vrs))) if with_derivatives else None,
             derivatives=(c_double * len(vrs))() if with_derivatives else None,
             targets=[_Target(instances[t], _refs(refs), idx, with_derivatives and instances[t].can_interpolate,
@@ -149,11 +158,10 @@ def _plan(system: System, instances: dict[str, FmuInstance], order: list[str]) -
 
 def _read(transfer: _Transfer, derivatives: bool) -> None:
     src = transfer.source
-    n = len(transfer.values)
-    src.call("fmi2GetReal", src.slave.fmi2GetReal, src.c, transfer.vrs, n, transfer.values)
+    src.get_array(transfer.kind, transfer.vrs, transfer.values)
     if derivatives and transfer.derivatives is not None:
-        src.call("fmi2GetRealOutputDerivatives", src.slave.fmi2GetRealOutputDerivatives, src.c, transfer.vrs, n,
-                 transfer.orders, transfer.derivatives)
+        src.call("fmi2GetRealOutputDerivatives", src.slave.fmi2GetRealOutputDerivatives, src.c, transfer.vrs,
+                 len(transfer.values), transfer.orders, transfer.derivatives)
 
 
 def _write(transfer: _Transfer, derivatives: bool) -> None:
@@ -164,13 +172,13 @@ def _write(transfer: _Transfer, derivatives: bool) -> None:
             factor, offset = g.scaling
             values = [f * v + o for f, v, o in zip(factor, values, offset)]
         target = g.instance
-        target.call("fmi2SetReal", target.slave.fmi2SetReal, target.c, g.vrs, m, _reals(values))
+        target.set_array(transfer.kind, g.vrs, _array(transfer.kind, values))
         if derivatives and g.interpolates:
             rates = [transfer.derivatives[i] for i in g.index]
             if g.scaling is not None:
                 rates = [f * d for f, d in zip(g.scaling[0], rates)]
             target.call("fmi2SetRealInputDerivatives", target.slave.fmi2SetRealInputDerivatives, target.c, g.vrs, m,
-                        (c_int * m)(*([1] * m)), _reals(rates))
+                        (c_int * m)(*([1] * m)), _array("Real", rates))
 
 
 def _propagate(plan: list[_Transfer], mode: str, derivatives: bool = True) -> None:
@@ -190,14 +198,18 @@ ENGINES = ("auto", "native", "python")
 
 
 def simulate(system: System, stop_time: float, step: float, record: list[str], start_time: float = 0.0,
-             record_from: float = 0.0, mode: str = "ordered", progress: bool = False,
+             record_from: float = 0.0, mode: str = "ordered", progress: Progress | None = None,
              input_derivatives: bool = True, engine: str = "auto") -> pd.DataFrame:
     """Run the system from start_time to stop_time with a fixed communication step.
 
     Returns a DataFrame with a `time` column and one column per recorded
-    `component.variable`, with rows at communication points t >= record_from.
-    Times are t = start_time + k*step, never accumulated.
+    `component.variable` (float64 for a Real, int64 for an Integer or an
+    Enumeration, bool for a Boolean), with rows at communication points
+    t >= record_from. Times are t = start_time + k*step, never accumulated.
 
+    progress : called as progress(steps done, total steps): with 0 before the
+        first step, then every so often, last with the total (the master itself
+        prints nothing).
     input_derivatives : pass output derivatives on to inputs that interpolate
         (off to compare with masters that send none).
     engine : "native" runs the stepping loop in C (orchestrator.fmi.native),
@@ -208,14 +220,15 @@ def simulate(system: System, stop_time: float, step: float, record: list[str], s
         raise ConfigError(f"mode = '{mode}' is not one of {', '.join(MODES)}")
     if engine not in ENGINES:
         raise ConfigError(f"engine = '{engine}' is not one of {', '.join(ENGINES)}")
+    if progress is not None and not callable(progress):
+        raise TypeError(f"progress = {progress!r}: a callable progress(done, total) or None is required")
     if not (step > 0):
         raise ConfigError(f"step = {step} must be positive")
     n_steps = int(round((stop_time - start_time) / step))
     if n_steps < 1 or abs(start_time + n_steps * step - stop_time) > 1e-9 * max(1.0, abs(stop_time)):
         raise ConfigError(f"the step {step} s must divide the interval {start_time}..{stop_time} s")
     system.check()
-    for name in record:
-        system.variable(name)
+    recording = Recording.of(system, record, start_time, step, record_from)
     order = transfer_order(system)
     lib = native.core() if engine != "python" else None
     if engine == "native" and lib is None:
@@ -240,29 +253,29 @@ def simulate(system: System, stop_time: float, step: float, record: list[str], s
         _propagate(plan, "ordered", derivatives=False)  # initial values flow in dependency order in either mode
         for inst in instances.values():
             inst.call("fmi2ExitInitializationMode", inst.slave.exitInitializationMode)
-        run = _Run(instances, plan, _readers(system, instances, record), start_time, step, n_steps,
-                   max(0, int(np.ceil((record_from - start_time) / step - 1e-9))), mode, input_derivatives,
-                   len(record))
-        data = run.native(lib, progress) if lib is not None else run.python(progress)
-        frame = pd.DataFrame(data, columns=record)
-        frame.insert(0, "time", start_time + step * np.arange(run.first, n_steps + 1))
-        return frame
+        run = _Run(instances, plan, _readers(instances, recording), recording, n_steps, mode, input_derivatives,
+                   progress or (lambda done, total: None))
+        return recording.frame(run.native(lib) if lib is not None else run.python())
     finally:
         for inst in instances.values():
             inst.free()
         shutil.rmtree(workdir, ignore_errors=True)
 
 
-def _readers(system: System, instances: dict[str, FmuInstance], record: list[str]) -> list:
-    """(instance, vr array, value array, columns) for the recorded outputs of each instance."""
-    readers = []
-    for comp in system.components:
-        names = [r for r in record if split_name(r)[0] == comp.name]
-        if names:
-            inst = instances[comp.name]
-            vrs = [inst.variables[split_name(r)[1]].valueReference for r in names]
-            readers.append((inst, _refs(vrs), (c_double * len(vrs))(), [record.index(r) for r in names]))
-    return readers
+@dataclass
+class _Reader:
+    """The ctypes arrays of one Read of the Recording."""
+
+    instance: FmuInstance
+    kind: str
+    vrs: object              # c_uint array
+    values: object           # array of the kind's C type the values are read into
+    columns: list
+
+
+def _readers(instances: dict[str, FmuInstance], recording: Recording) -> list[_Reader]:
+    return [_Reader(instances[r.component], r.kind, _refs(r.value_references),
+                    (C_TYPE[r.kind] * len(r.columns))(), list(r.columns)) for r in recording.reads]
 
 
 @dataclass
@@ -272,66 +285,52 @@ class _Run:
     instances: dict
     plan: list
     readers: list
-    t0: float
-    h: float
+    recording: Recording
     n_steps: int
-    first: int           # first recorded communication point
     mode: str
     derivatives: bool
-    n_columns: int
+    progress: Progress
 
-    CHUNK = 20000        # native steps between progress updates
+    CHUNK = 20000        # native steps between progress reports
+    EVERY = 1000         # Python steps between progress reports
 
-    def _bar(self, progress):
-        if not progress:
-            return None
-        from tqdm import tqdm
-        return tqdm(total=self.n_steps, unit="step", unit_scale=True, leave=False, disable=None)  # off off-terminal
-
-    def python(self, progress: bool) -> np.ndarray:
-        data = np.empty((self.n_steps + 1 - self.first, self.n_columns))
-        bar = self._bar(progress)
-        try:
-            for k in range(self.n_steps + 1):
-                t = self.t0 + k * self.h
-                for inst in self.instances.values():
-                    inst.time = t
-                _propagate(self.plan, self.mode, self.derivatives)
-                if k >= self.first:
-                    row = data[k - self.first]
-                    for inst, vrs, values, cols in self.readers:
-                        inst.call("fmi2GetReal", inst.slave.fmi2GetReal, inst.c, vrs, len(cols), values)
-                        row[cols] = values[:]
-                if k == self.n_steps:
-                    break
-                for inst in self.instances.values():
-                    inst.call("fmi2DoStep", inst.slave.fmi2DoStep, inst.c, t, self.h, 1)
-                if bar is not None and k % 1000 == 999:
-                    bar.update(1000)
-        finally:
-            if bar is not None:
-                bar.close()
+    def python(self) -> np.ndarray:
+        data = self.recording.empty_data(self.n_steps)
+        t0, h, first = self.recording.start_time, self.recording.step, self.recording.first
+        self.progress(0, self.n_steps)
+        for k in range(self.n_steps + 1):
+            t = t0 + k * h
+            for inst in self.instances.values():
+                inst.time = t
+            _propagate(self.plan, self.mode, self.derivatives)
+            if k >= first:
+                row = data[k - first]
+                for r in self.readers:
+                    r.instance.get_array(r.kind, r.vrs, r.values)
+                    row[r.columns] = r.values[:]
+            if k == self.n_steps:
+                break
+            for inst in self.instances.values():
+                inst.call("fmi2DoStep", inst.slave.fmi2DoStep, inst.c, t, h, 1)
+            if (k + 1) % self.EVERY == 0 or k + 1 == self.n_steps:
+                self.progress(k + 1, self.n_steps)
         return data
 
-    def native(self, lib, progress: bool) -> np.ndarray:
-        data = np.empty((self.n_steps + 1 - self.first, self.n_columns))
+    def native(self, lib) -> np.ndarray:
+        data = self.recording.empty_data(self.n_steps)
+        t0, h, first = self.recording.start_time, self.recording.step, self.recording.first
         args = native.arguments(list(self.instances.values()), self.plan, self.readers)
         failure = native.CoreFailure()
         out = data.ctypes.data_as(POINTER(c_double))
-        bar = self._bar(progress)
-        try:
-            for k0 in range(0, self.n_steps + 1, self.CHUNK):
-                k1 = min(k0 + self.CHUNK, self.n_steps + 1)
-                if lib.cosim_run(*args, int(self.mode == "jacobi"), int(self.derivatives), self.t0, self.h,
-                                 self.n_steps, self.first, k0, k1, out, self.n_columns, byref(failure)):
-                    inst = list(self.instances.values())[failure.fmu]
-                    t = self.t0 + failure.step * self.h
-                    detail = "; ".join(inst.error_lines()[-3:]) or f"status {failure.status}"
-                    raise SimulationError(f"component '{inst.name}' ({inst.md.modelName}): "
-                                          f"{native.CALLS[failure.call]} at t = {t:.9g} s failed: {detail}")
-                if bar is not None:
-                    bar.update(min(k1, self.n_steps) - min(k0, self.n_steps))
-        finally:
-            if bar is not None:
-                bar.close()
+        self.progress(0, self.n_steps)
+        for k0 in range(0, self.n_steps + 1, self.CHUNK):
+            k1 = min(k0 + self.CHUNK, self.n_steps + 1)
+            if lib.cosim_run(*args, int(self.mode == "jacobi"), int(self.derivatives), t0, h, self.n_steps, first,
+                             k0, k1, out, data.shape[1], byref(failure)):
+                inst = list(self.instances.values())[failure.fmu]
+                t = t0 + failure.step * h
+                detail = "; ".join(inst.error_lines()[-3:]) or f"status {failure.status}"
+                raise SimulationError(f"component '{inst.name}' ({inst.md.modelName}): "
+                                      f"{native.CALLS[failure.call]} at t = {t:.9g} s failed: {detail}")
+            self.progress(min(k1, self.n_steps), self.n_steps)
         return data

@@ -2,9 +2,10 @@
 parameter values, and connections from outputs to inputs.
 
 `System.check()` refuses what cannot run before anything is instantiated:
-unknown components or variables, a connection between incompatible
-variables, an input fed twice, unknown parameters or values outside the
-bounds an FMU declares.
+unknown components or variables, a connection the master cannot make (not
+output to input, String variables, types it cannot pass from one to the
+other), an input fed twice, unknown parameters or values outside the bounds
+an FMU declares.
 """
 
 from __future__ import annotations
@@ -16,8 +17,10 @@ from functools import lru_cache
 from pathlib import Path
 
 from fmpy import read_model_description
+from fmpy.model_description import ValidationError
 
 from orchestrator.errors import ConfigError
+from orchestrator.fmi.value_kinds import KIND, PASSED_TYPES
 
 
 @dataclass
@@ -49,7 +52,18 @@ def model_description(fmu: Path):
     """The parsed modelDescription.xml of an FMU (read once per file)."""
     if not Path(fmu).exists():
         raise ConfigError(f"FMU '{fmu}' does not exist (run `make fmus`?)")
-    return read_model_description(str(fmu))
+    try:
+        return read_model_description(str(fmu))
+    except ValidationError as exc:  # another exporter's FMU may break the standard's rules
+        raise ConfigError(f"FMU '{fmu}': invalid modelDescription.xml: {'; '.join(exc.problems)}") from None
+
+
+def connectable(source_type: str, target_type: str) -> bool:
+    """Whether the master can pass an output of one type to an input of the other: the same
+    type, or an Enumeration's value into an Integer (the reverse could give an enumeration
+    a value it has no item for)."""
+    return source_type in KIND and (source_type == target_type
+                                    or (source_type, target_type) == ("Enumeration", "Integer"))
 
 
 def split_name(qualified: str) -> tuple[str, str]:
@@ -150,8 +164,13 @@ class System:
             if dst.causality != "input":
                 raise ConfigError(f"connection {conn.source} -> {conn.target}: '{conn.target}' is not an input "
                                   f"(causality {dst.causality})")
-            if src.type != dst.type:
-                raise ConfigError(f"connection {conn.source} -> {conn.target}: types differ ({src.type} -> {dst.type})")
+            if "String" in (src.type, dst.type):
+                raise ConfigError(f"connection {conn.source} -> {conn.target}: {src.type} -> {dst.type}: String "
+                                  f"variables cannot be connected (the master passes {PASSED_TYPES} values)")
+            if not connectable(src.type, dst.type):
+                raise ConfigError(f"connection {conn.source} -> {conn.target}: types differ ({src.type} -> "
+                                  f"{dst.type}); an output feeds an input of its own type, or an Enumeration an "
+                                  f"Integer")
             if conn.transforms:
                 if src.type != "Real":
                     raise ConfigError(f"connection {conn.source} -> {conn.target}: a factor or offset needs Real "

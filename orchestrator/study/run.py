@@ -78,6 +78,7 @@ from orchestrator.analysis.criteria import (
 )
 from orchestrator.errors import ConfigError, SimulationError
 from orchestrator.fmi.master import simulate
+from orchestrator.progress import step_bar
 from orchestrator.study.scenario import (
     CRITERIA,
     CRITERIA_OUTPUTS,
@@ -439,8 +440,9 @@ def plot_variables(spec: SystemSpec) -> list[str]:
 def _simulate(spec: SystemSpec, seed: int, sim, record: list[str], progress: bool) -> pd.DataFrame:
     """One seed of one system (a pool task)."""
     try:
-        return simulate(spec.build(seed), stop_time=sim.stop_time, step=sim.step, record=record,
-                        record_from=sim.warmup, mode=sim.mode, progress=progress)
+        with step_bar(progress) as report:
+            return simulate(spec.build(seed), stop_time=sim.stop_time, step=sim.step, record=record,
+                            record_from=sim.warmup, mode=sim.mode, progress=report)
     except SimulationError as exc:
         raise SimulationError(f"system '{spec.name}', seed {seed}: {exc}") from None
 

@@ -17,37 +17,47 @@ from ctypes import POINTER, Structure, c_double, c_int, c_long, c_uint, c_void_p
 from functools import lru_cache
 from pathlib import Path
 
+from orchestrator.fmi.value_kinds import C_TYPE
+
 SOURCE = Path(__file__).resolve().parent / "cosim_core.c"
 
 
+#: the functions of CoreFmu, in its order after the component
+FUNCTIONS = ("fmi2GetReal", "fmi2SetReal", "fmi2GetInteger", "fmi2SetInteger", "fmi2GetBoolean", "fmi2SetBoolean",
+             "fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives", "fmi2DoStep")
+
+
 class CoreFmu(Structure):
-    _fields_ = [("component", c_void_p), ("get_real", c_void_p), ("set_real", c_void_p),
-                ("set_input_derivatives", c_void_p), ("get_output_derivatives", c_void_p), ("do_step", c_void_p)]
+    _fields_ = [("component", c_void_p)] + [(name, c_void_p) for name in FUNCTIONS]
+
+
+#: value_kinds.KIND's kinds as cosim_core.c numbers them
+KIND_CODES = {"Real": 0, "Integer": 1, "Boolean": 2}
 
 
 class CoreTarget(Structure):
     _fields_ = [("fmu", c_int), ("n", c_int), ("vrs", POINTER(c_uint)), ("index", POINTER(c_int)),
-                ("with_derivatives", c_int), ("values", POINTER(c_double)), ("derivatives", POINTER(c_double)),
+                ("with_derivatives", c_int), ("values", c_void_p), ("derivatives", POINTER(c_double)),
                 ("orders", POINTER(c_int)), ("factor", POINTER(c_double)), ("offset", POINTER(c_double))]
 
 
 class CoreTransfer(Structure):
-    _fields_ = [("fmu", c_int), ("n", c_int), ("vrs", POINTER(c_uint)), ("values", POINTER(c_double)),
+    _fields_ = [("fmu", c_int), ("kind", c_int), ("n", c_int), ("vrs", POINTER(c_uint)), ("values", c_void_p),
                 ("derivatives", POINTER(c_double)), ("orders", POINTER(c_int)), ("n_targets", c_int),
                 ("targets", POINTER(CoreTarget))]
 
 
 class CoreReader(Structure):
-    _fields_ = [("fmu", c_int), ("n", c_int), ("vrs", POINTER(c_uint)), ("columns", POINTER(c_int)),
-                ("values", POINTER(c_double))]
+    _fields_ = [("fmu", c_int), ("kind", c_int), ("n", c_int), ("vrs", POINTER(c_uint)), ("columns", POINTER(c_int)),
+                ("values", c_void_p)]
 
 
 class CoreFailure(Structure):
     _fields_ = [("step", c_long), ("fmu", c_int), ("call", c_int), ("status", c_int)]
 
 
-CALLS = {1: "fmi2GetReal", 2: "fmi2GetRealOutputDerivatives", 3: "fmi2SetReal", 4: "fmi2SetRealInputDerivatives",
-         5: "fmi2DoStep"}
+#: CoreFailure.call: 1 + the called function's index in FUNCTIONS
+CALLS = {1 + k: name for k, name in enumerate(FUNCTIONS)}
 
 
 def _cache_dir() -> Path:
@@ -92,6 +102,11 @@ def _function(inst, name: str) -> int:
     return ctypes.cast(getattr(inst.slave.dll, name), c_void_p).value
 
 
+def _untyped(array) -> c_void_p:
+    """A void pointer to a value array of any kind; stored in a structure, it keeps the array alive."""
+    return ctypes.cast(array, c_void_p)
+
+
 def arguments(instances: list, plan: list, readers: list) -> tuple:
     """The first six arguments of cosim_run for the master's instances, plan and readers.
 
@@ -101,9 +116,7 @@ def arguments(instances: list, plan: list, readers: list) -> tuple:
     """
     position = {id(inst): k for k, inst in enumerate(instances)}
     fmus = (CoreFmu * len(instances))(*[
-        CoreFmu(inst.c, _function(inst, "fmi2GetReal"), _function(inst, "fmi2SetReal"),
-                _function(inst, "fmi2SetRealInputDerivatives"), _function(inst, "fmi2GetRealOutputDerivatives"),
-                _function(inst, "fmi2DoStep")) for inst in instances])
+        CoreFmu(inst.c, *[_function(inst, name) for name in FUNCTIONS]) for inst in instances])
     transfers = (CoreTransfer * len(plan))()
     for t, transfer in zip(transfers, plan):
         n = len(transfer.values)
@@ -113,16 +126,18 @@ def arguments(instances: list, plan: list, readers: list) -> tuple:
             g.fmu, g.n, g.vrs = position[id(target.instance)], m, target.vrs
             g.index = (c_int * m)(*target.index)
             g.with_derivatives = int(bool(target.interpolates))
-            g.values, g.derivatives = (c_double * m)(), (c_double * m)()
+            g.values, g.derivatives = _untyped((C_TYPE[transfer.kind] * m)()), (c_double * m)()
             g.orders = (c_int * m)(*([1] * m))
             if target.scaling is not None:  # NULL pointers mean identity: values are copied unchanged
                 g.factor, g.offset = (c_double * m)(*target.scaling[0]), (c_double * m)(*target.scaling[1])
-        t.fmu, t.n, t.vrs, t.values = position[id(transfer.source)], n, transfer.vrs, transfer.values
+        t.fmu, t.kind, t.n, t.vrs = position[id(transfer.source)], KIND_CODES[transfer.kind], n, transfer.vrs
+        t.values = _untyped(transfer.values)
         if transfer.derivatives is not None:
             t.derivatives, t.orders = transfer.derivatives, transfer.orders
         t.n_targets, t.targets = len(transfer.targets), targets
     records = (CoreReader * len(readers))()
-    for r, (inst, vrs, values, columns) in zip(records, readers):
-        r.fmu, r.n, r.vrs, r.values = position[id(inst)], len(columns), vrs, values
-        r.columns = (c_int * len(columns))(*columns)
+    for r, reader in zip(records, readers):
+        r.fmu, r.kind, r.n, r.vrs = position[id(reader.instance)], KIND_CODES[reader.kind], len(reader.columns), reader.vrs
+        r.values = _untyped(reader.values)
+        r.columns = (c_int * len(reader.columns))(*reader.columns)
     return fmus, len(instances), transfers, len(plan), records, len(readers)

@@ -1,9 +1,10 @@
 /*
- * The master loop of orchestrator.master in C, for FMUs that Python has
+ * The master loop of orchestrator.fmi.master in C, for FMUs that Python has
  * already instantiated and initialised. Python builds the plan (which
- * outputs to read, in dependency order, and where they go); this loop runs
- * the same calls in the same order as the Python master, so the results are
- * the same to the last bit, without the interpreter's cost per call.
+ * outputs to read, in dependency order, and where they go) and the readers
+ * of the recording; this loop runs the same calls in the same order as the
+ * Python master, so the results are the same to the last bit, without the
+ * interpreter's cost per call.
  */
 #include <stddef.h>
 #include "fmi2Functions.h"
@@ -14,60 +15,90 @@
 #define CORE_API __attribute__((visibility("default")))
 #endif
 
+/* The functions in the order of orchestrator.fmi.native.FUNCTIONS. */
 typedef struct {
     void *component;
     fmi2GetRealTYPE *get_real;
     fmi2SetRealTYPE *set_real;
+    fmi2GetIntegerTYPE *get_integer;
+    fmi2SetIntegerTYPE *set_integer;
+    fmi2GetBooleanTYPE *get_boolean;
+    fmi2SetBooleanTYPE *set_boolean;
     fmi2SetRealInputDerivativesTYPE *set_input_derivatives;
     fmi2GetRealOutputDerivativesTYPE *get_output_derivatives;
     fmi2DoStepTYPE *do_step;
 } CoreFmu;
 
+/* Which fmi2Get/Set functions carry a transfer's or a reader's values
+   (native.KIND_CODES): Real as double, Integer and Boolean as int. */
+enum { KIND_REAL, KIND_INTEGER, KIND_BOOLEAN };
+
 /* Inputs of one FMU fed from one transfer: values[index[j]] goes to vrs[j],
-   as factor[j] * value + offset[j] when factor is not NULL. */
+   as factor[j] * value + offset[j] when factor is not NULL (Real only). */
 typedef struct {
     int fmu;
     int n;
     const fmi2ValueReference *vrs;
     const int *index;
     int with_derivatives;
-    double *values;      /* scratch, n */
+    void *values;        /* scratch, n of the transfer's kind */
     double *derivatives; /* scratch, n */
     const int *orders;   /* n ones */
     const double *factor; /* NULL: identity */
     const double *offset;
 } CoreTarget;
 
-/* Outputs of one FMU read together, and the inputs they feed. */
+/* Outputs of one kind of one FMU read together, and the inputs they feed. */
 typedef struct {
     int fmu;
+    int kind;
     int n;
     const fmi2ValueReference *vrs;
-    double *values;
-    double *derivatives; /* NULL when the source gives no output derivatives */
+    void *values;
+    double *derivatives; /* NULL when the source gives no output derivatives (or they are not Real) */
     const int *orders;
     int n_targets;
     const CoreTarget *targets;
 } CoreTransfer;
 
-/* Recorded outputs of one FMU: vrs[j] goes to column columns[j]. */
+/* Recorded variables of one kind of one FMU: vrs[j] goes to column columns[j]. */
 typedef struct {
     int fmu;
+    int kind;
     int n;
     const fmi2ValueReference *vrs;
     const int *columns;
-    double *values;
+    void *values;
 } CoreReader;
 
 /* Where a run stopped when a call failed. */
 typedef struct {
     long step;
     int fmu;
-    int call; /* 1 GetReal, 2 GetRealOutputDerivatives, 3 SetReal, 4 SetRealInputDerivatives, 5 DoStep */
+    int call; /* 1 + the function's index in native.FUNCTIONS */
     int status;
 } CoreFailure;
 
-enum { CALL_GET = 1, CALL_GET_DERIVATIVES, CALL_SET, CALL_SET_DERIVATIVES, CALL_DO_STEP };
+enum { CALL_GET_REAL = 1, CALL_SET_REAL, CALL_GET_INTEGER, CALL_SET_INTEGER, CALL_GET_BOOLEAN, CALL_SET_BOOLEAN,
+       CALL_SET_DERIVATIVES, CALL_GET_DERIVATIVES, CALL_DO_STEP };
+static const int GET_CALL[] = {CALL_GET_REAL, CALL_GET_INTEGER, CALL_GET_BOOLEAN};
+static const int SET_CALL[] = {CALL_SET_REAL, CALL_SET_INTEGER, CALL_SET_BOOLEAN};
+
+static fmi2Status get_values(const CoreFmu *fmu, int kind, const fmi2ValueReference *vrs, int n, void *values) {
+    switch (kind) {
+    case KIND_INTEGER: return fmu->get_integer(fmu->component, vrs, (size_t)n, values);
+    case KIND_BOOLEAN: return fmu->get_boolean(fmu->component, vrs, (size_t)n, values);
+    default: return fmu->get_real(fmu->component, vrs, (size_t)n, values);
+    }
+}
+
+static fmi2Status set_values(const CoreFmu *fmu, int kind, const fmi2ValueReference *vrs, int n, const void *values) {
+    switch (kind) {
+    case KIND_INTEGER: return fmu->set_integer(fmu->component, vrs, (size_t)n, values);
+    case KIND_BOOLEAN: return fmu->set_boolean(fmu->component, vrs, (size_t)n, values);
+    default: return fmu->set_real(fmu->component, vrs, (size_t)n, values);
+    }
+}
 
 static int failed(CoreFailure *f, long step, int fmu, int call, fmi2Status status) {
     f->step = step;
@@ -79,8 +110,8 @@ static int failed(CoreFailure *f, long step, int fmu, int call, fmi2Status statu
 
 static int read_outputs(const CoreFmu *fmus, const CoreTransfer *t, int derivatives, long k, CoreFailure *f) {
     const CoreFmu *src = &fmus[t->fmu];
-    fmi2Status s = src->get_real(src->component, t->vrs, (size_t)t->n, t->values);
-    if (s > fmi2Warning) return failed(f, k, t->fmu, CALL_GET, s);
+    fmi2Status s = get_values(src, t->kind, t->vrs, t->n, t->values);
+    if (s > fmi2Warning) return failed(f, k, t->fmu, GET_CALL[t->kind], s);
     if (derivatives && t->derivatives) {
         s = src->get_output_derivatives(src->component, t->vrs, (size_t)t->n, t->orders, t->derivatives);
         if (s > fmi2Warning) return failed(f, k, t->fmu, CALL_GET_DERIVATIVES, s);
@@ -93,10 +124,18 @@ static int write_inputs(const CoreFmu *fmus, const CoreTransfer *t, int derivati
         const CoreTarget *g = &t->targets[j];
         const CoreFmu *dst = &fmus[g->fmu];
         fmi2Status s;
-        for (int i = 0; i < g->n; i++)
-            g->values[i] = g->factor ? g->factor[i] * t->values[g->index[i]] + g->offset[i] : t->values[g->index[i]];
-        s = dst->set_real(dst->component, g->vrs, (size_t)g->n, g->values);
-        if (s > fmi2Warning) return failed(f, k, g->fmu, CALL_SET, s);
+        if (t->kind == KIND_REAL) {
+            const double *from = t->values;
+            double *to = g->values;
+            for (int i = 0; i < g->n; i++)
+                to[i] = g->factor ? g->factor[i] * from[g->index[i]] + g->offset[i] : from[g->index[i]];
+        } else { /* fmi2Integer and fmi2Boolean are both int */
+            const int *from = t->values;
+            int *to = g->values;
+            for (int i = 0; i < g->n; i++) to[i] = from[g->index[i]];
+        }
+        s = set_values(dst, t->kind, g->vrs, g->n, g->values);
+        if (s > fmi2Warning) return failed(f, k, g->fmu, SET_CALL[t->kind], s);
         if (derivatives && g->with_derivatives) {
             for (int i = 0; i < g->n; i++)
                 g->derivatives[i] = g->factor ? g->factor[i] * t->derivatives[g->index[i]] : t->derivatives[g->index[i]];
@@ -139,9 +178,12 @@ CORE_API int cosim_run(const CoreFmu *fmus, int n_fmus, const CoreTransfer *tran
             for (int j = 0; j < n_readers; j++) {
                 const CoreReader *r = &readers[j];
                 const CoreFmu *src = &fmus[r->fmu];
-                fmi2Status s = src->get_real(src->component, r->vrs, (size_t)r->n, r->values);
-                if (s > fmi2Warning) return failed(failure, k, r->fmu, CALL_GET, s);
-                for (int i = 0; i < r->n; i++) row[r->columns[i]] = r->values[i];
+                fmi2Status s = get_values(src, r->kind, r->vrs, r->n, r->values);
+                if (s > fmi2Warning) return failed(failure, k, r->fmu, GET_CALL[r->kind], s);
+                if (r->kind == KIND_REAL)
+                    for (int i = 0; i < r->n; i++) row[r->columns[i]] = ((const double *)r->values)[i];
+                else /* an int is exact as a double */
+                    for (int i = 0; i < r->n; i++) row[r->columns[i]] = (double)((const int *)r->values)[i];
             }
         }
         if (k == n_steps) break;
