@@ -10,12 +10,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import tqdm
 from scipy import signal
 
 from conftest import ROOT, fmu_path
 from orchestrator.errors import ConfigError
 from orchestrator.fmi.master import simulate
 from orchestrator.fmi.system import Component, Connection, System
+from orchestrator.progress import step_bar
 
 # Table 9.1's limited-state law (the StateFeedback defaults), SI units.
 K_DEFLECTION, K_WHEEL, K_BODY = -7239.0, -444.0, 2356.0
@@ -156,6 +158,67 @@ def test_bad_connections_are_refused(connection, message):
     with pytest.raises(ConfigError) as info:
         simulate(system, 1.0, 0.01, [])
     assert message in str(info.value)
+
+
+@pytest.mark.parametrize("connection,message", [
+    (("ctrl.setting", "car.damping_demand"), "connection ctrl.setting -> car.damping_demand: types differ "
+     "(Enumeration -> Real); an output feeds an input of its own type, or an Enumeration an Integer"),
+    (("road.file", "car.road_height"), "connection road.file -> car.road_height: 'road.file' is not an output "
+     "(causality parameter)"),
+    (("road.front_height", "ctrl.V"), "connection road.front_height -> ctrl.V: 'ctrl.V' is not an input "
+     "(causality parameter)"),
+])
+def test_connections_the_master_cannot_pass_are_refused_naming_both_types(connection, message):
+    system = System([Component("road", fmu_path("Road")), Component("car", fmu_path("QuarterCarSemiActive")),
+                     Component("ctrl", fmu_path("Adaptive"))], [Connection(*connection)])
+    with pytest.raises(ConfigError) as info:
+        simulate(system, 1.0, 0.01, [])
+    assert str(info.value) == message
+
+
+def test_a_string_variable_cannot_be_recorded():
+    with pytest.raises(ConfigError) as info:
+        simulate(System([Component("road", fmu_path("Road"))]), 1.0, 0.01, ["road.front_height", "road.file"])
+    assert str(info.value) == ("'road.file': a String variable cannot be recorded (the master records Real, Integer, "
+                               "Enumeration and Boolean variables)")
+
+
+@pytest.mark.parametrize("engine", ["python", "native"])
+def test_progress_is_reported_to_a_callback(engine):
+    calls = []
+    simulate(System([Component("road", fmu_path("Road"))]), 50.0, 1e-3, ["road.front_height"], engine=engine,
+             progress=lambda done, total: calls.append((done, total)))
+    done = [d for d, _ in calls]
+    assert calls[0] == (0, 50000) and calls[-1] == (50000, 50000) and len(calls) > 2
+    assert done == sorted(done) and {total for _, total in calls} == {50000}
+
+
+def test_step_bar_drives_a_tqdm_bar_of_steps_and_closes_it(monkeypatch):
+    bars = []
+
+    class Bar:  # records what step_bar asks of tqdm
+        def __init__(self, **options):
+            self.options, self.n, self.closed = options, 0, False
+            bars.append(self)
+
+        def update(self, n):
+            self.n += n
+
+        def close(self):
+            self.closed = True
+
+    monkeypatch.setattr(tqdm, "tqdm", Bar)
+    with step_bar(False) as progress:
+        assert progress is None
+    with step_bar() as progress:
+        simulate(System([Component("road", fmu_path("Road"))]), 1.0, 1e-3, ["road.front_height"], progress=progress)
+    [bar] = bars
+    assert bar.options["total"] == 1000 and bar.options["unit"] == "step" and bar.n == 1000 and bar.closed
+
+
+def test_progress_must_be_a_callable():
+    with pytest.raises(TypeError, match="a callable progress"):
+        simulate(System([Component("road", fmu_path("Road"))]), 1.0, 1e-3, [], progress=True)
 
 
 @pytest.mark.parametrize("parameters,message", [

@@ -45,6 +45,21 @@ def test_native_core_equals_the_python_master_bit_for_bit(name, mode):
     assert a.equals(b)
 
 
+@pytest.mark.parametrize("mode", ["ordered", "jacobi"])
+def test_the_adaptive_setting_is_recorded_alike_in_both_engines(mode):
+    """ctrl.setting, the Adaptive FMU's Enumeration output, is recorded by both engines as the same
+    int64 values, and the demand the car receives is the coefficient of that setting."""
+    kwargs = dict(stop_time=3.0, step=1e-3, record=["ctrl.setting", "ctrl.damping_demand", "car.body_acceleration"],
+                  record_from=0.5, mode=mode)
+    a = simulate(SYSTEMS["adaptive"](), engine="python", **kwargs)
+    b = simulate(SYSTEMS["adaptive"](), engine="native", **kwargs)
+    assert a.equals(b)
+    setting = a["ctrl.setting"]
+    assert setting.dtype == np.int64 and set(setting) <= {0, 1, 2} and setting.nunique() >= 2
+    coefficient = np.array([1000.0, 1500.0, 2000.0])  # Adaptive's defaults: C_soft, C_intermediate, C_hard
+    np.testing.assert_array_equal(a["ctrl.damping_demand"], coefficient[setting])
+
+
 def test_native_core_without_input_derivatives_equals_the_python_master():
     kwargs = dict(stop_time=1.0, step=2e-3, record=RECORD, input_derivatives=False)
     assert simulate(SYSTEMS["passive"](), engine="python", **kwargs).equals(
