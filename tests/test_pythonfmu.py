@@ -10,11 +10,13 @@ their fmi2 functions from C, and each call takes the interpreter's lock itself.
 - SwitchingLaw (Karnopp's law written in Python) drives our
   QuarterCarSemiActive.fmu exactly as our Karnopp.fmu does, and its Integer
   output says which state it chose.
+- A failing fmi2GetInteger is reported alike by both engines.
 - The refusals of System.check that need Integer, Boolean or String inputs.
 """
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 import zipfile
@@ -24,7 +26,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, fmu_path
-from orchestrator.errors import ConfigError
+from orchestrator.errors import ConfigError, SimulationError
 from orchestrator.fmi.master import simulate
 from orchestrator.fmi.system import Component, Connection, System
 from orchestrator.study.scenario import controller_connections
@@ -104,6 +106,17 @@ def test_a_python_switching_law_drives_our_semi_active_car_as_our_karnopp_fmu_do
         np.testing.assert_array_equal(theirs["ctrl.damping_demand"], np.where(hard, 2000.0, 600.0))
 
 
+@pytest.mark.parametrize("record,connections", [(["n.count"], []), ([], [Connection("n.count", "m.increment")])])
+def test_a_failing_integer_read_is_reported_alike_by_both_engines(built, record, connections):
+    """Reading Counter.count beyond its limit fails (pythonfmu returns fmi2Fatal and logs nothing):
+    recorded or passed on, both engines name the call, the time and the status."""
+    system = System([Component("n", built["Counter"], {"limit": 5}), Component("m", built["Counter"])], connections)
+    for engine in ENGINES:
+        with pytest.raises(SimulationError) as info:
+            simulate(system, 0.1, 0.01, record, engine=engine)
+        assert str(info.value) == "component 'n' (Counter): fmi2GetInteger at t = 0.06 s failed: status 4 (Fatal)"
+
+
 @pytest.mark.parametrize("connection,message", [
     (Connection("road.front_height", "n.increment"), "connection road.front_height -> n.increment: types differ "
      "(Real -> Integer); an output feeds an input of its own type, or an Enumeration an Integer"),
@@ -130,8 +143,8 @@ def test_an_invalid_model_description_is_a_config_error(built, tmp_path):
         for item in source.infolist():
             data = source.read(item)
             if item.filename == "modelDescription.xml":
-                data = data.replace(b'name="count" valueReference="3" causality="output" variability="discrete"',
-                                    b'name="count" valueReference="3" causality="output"')
+                data, replaced = re.subn(rb'(name="count"[^>]*) variability="discrete"', rb"\1", data)
+                assert replaced == 1
             target.writestr(item, data)
     with pytest.raises(ConfigError) as info:
         simulate(System([Component("n", broken)]), 1.0, 0.01, [])

@@ -18,6 +18,11 @@ from orchestrator.errors import SimulationError
 STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
 
 
+def status_reason(status: int) -> str:
+    """Why a call failed when the FMU logged nothing: e.g. 'status 3 (Error)'."""
+    return f"status {status} ({STATUS[status] if 0 <= status < len(STATUS) else 'not an fmi2Status'})"
+
+
 class FmuInstance:
     """Instantiate `md` (an fmpy ModelDescription) from its unzipped folder."""
 
@@ -46,14 +51,19 @@ class FmuInstance:
         return [text for status, text in self.log if status >= 2]
 
     def call(self, what: str, fn, *args, **kwargs):
-        """Call fn; on failure raise SimulationError naming the call, the simulation time
-        (``self.time``, set by the master) and the FMU's last error lines."""
+        """Call fn; on failure raise the `failure` of the call."""
         try:
             return fn(*args, **kwargs)
         except Exception as exc:
-            detail = "; ".join(self.error_lines()[-3:]) or str(exc)
-            at = "" if self.time is None else f" at t = {self.time:.9g} s"
-            raise SimulationError(f"component '{self.name}' ({self.md.modelName}): {what}{at} failed: {detail}") from None
+            status = getattr(exc, "status", None)  # fmpy's FMICallException has the returned status
+            raise self.failure(what, str(exc) if status is None else status_reason(status)) from None
+
+    def failure(self, what: str, reason: str) -> SimulationError:
+        """The error of a failed call: what, the simulation time (``self.time``, set by the
+        master) and the FMU's last error lines, else `reason` (when the FMU logged none)."""
+        detail = "; ".join(self.error_lines()[-3:]) or reason
+        at = "" if self.time is None else f" at t = {self.time:.9g} s"
+        return SimulationError(f"component '{self.name}' ({self.md.modelName}): {what}{at} failed: {detail}")
 
     def get_array(self, kind: str, vrs, values) -> None:
         """fmi2Get<kind> of len(values) variables into the ctypes array `values`."""

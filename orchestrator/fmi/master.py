@@ -3,9 +3,9 @@
 At each communication point the master reads outputs and sets the inputs
 they feed (Real, Integer, Boolean and Enumeration values, each with the
 fmi2Get/Set functions of its kind) in the order the FMUs' declared
-dependencies (ModelStructure) give, so an output that depends directly on an input sees the value set at
-the same instant: a controller's force reaches the plant with no hidden
-one-step delay. Where the source FMU provides output derivatives and the
+dependencies (ModelStructure) give, so an output that depends directly on an
+input sees the value set at the same instant: a controller's force reaches
+the plant with no hidden one-step delay. Where the source FMU provides output derivatives and the
 target can interpolate inputs, the derivatives are passed on. Then the
 variables of the Recording are recorded and every FMU steps.
 
@@ -30,8 +30,8 @@ import pandas as pd
 from fmpy import extract
 
 from orchestrator.fmi import native
-from orchestrator.errors import ConfigError, SimulationError
-from orchestrator.fmi.instance import FmuInstance
+from orchestrator.errors import ConfigError
+from orchestrator.fmi.instance import FmuInstance, status_reason
 from orchestrator.fmi.recording import Recording
 from orchestrator.fmi.system import System, model_description, split_name
 from orchestrator.fmi.value_kinds import C_TYPE, KIND
@@ -42,7 +42,8 @@ MODES = ("ordered", "jacobi")
 Progress = Callable[[int, int], None]
 
 
-def _array(kind: str, values) -> "c_double * n | c_int * n":
+def _array(kind: str, values):
+    """A ctypes array of the kind's C type holding values."""
     return (C_TYPE[kind] * len(values))(*values)
 
 
@@ -53,7 +54,7 @@ def _refs(values) -> "c_uint * n":
 @dataclass
 class _Target:
     """The inputs of one instance fed by a transfer: values[index[j]] goes to vrs[j],
-    as factor[j] * value + offset[j] where `scaling` = (factor, offset) is given."""
+    as factor[j] * value + offset[j] where `scaling` = (factor, offset) is given (Real only)."""
 
     instance: FmuInstance
     vrs: object              # c_uint array
@@ -328,9 +329,7 @@ class _Run:
             if lib.cosim_run(*args, int(self.mode == "jacobi"), int(self.derivatives), t0, h, self.n_steps, first,
                              k0, k1, out, data.shape[1], byref(failure)):
                 inst = list(self.instances.values())[failure.fmu]
-                t = t0 + failure.step * h
-                detail = "; ".join(inst.error_lines()[-3:]) or f"status {failure.status}"
-                raise SimulationError(f"component '{inst.name}' ({inst.md.modelName}): "
-                                      f"{native.CALLS[failure.call]} at t = {t:.9g} s failed: {detail}")
+                inst.time = t0 + failure.step * h
+                raise inst.failure(native.CALLS[failure.call], status_reason(failure.status))
             self.progress(min(k1, self.n_steps), self.n_steps)
         return data

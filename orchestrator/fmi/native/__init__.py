@@ -137,7 +137,7 @@ def arguments(instances: list, plan: list, readers: list) -> tuple:
         t.n_targets, t.targets = len(transfer.targets), targets
     records = (CoreReader * len(readers))()
     for r, reader in zip(records, readers):
-        r.fmu, r.kind, r.n, r.vrs = position[id(reader.instance)], KIND_CODES[reader.kind], len(reader.columns), reader.vrs
-        r.values = _untyped(reader.values)
+        r.fmu, r.kind, r.n = position[id(reader.instance)], KIND_CODES[reader.kind], len(reader.columns)
+        r.vrs, r.values = reader.vrs, _untyped(reader.values)
         r.columns = (c_int * len(reader.columns))(*reader.columns)
     return fmus, len(instances), transfers, len(plan), records, len(readers)
