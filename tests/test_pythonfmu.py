@@ -16,6 +16,7 @@ their fmi2 functions from C, and each call takes the interpreter's lock itself.
 
 from __future__ import annotations
 
+import os
 import re
 import subprocess
 import sys
@@ -41,7 +42,8 @@ def built(tmp_path_factory) -> dict[str, Path]:
     out = tmp_path_factory.mktemp("pythonfmu")
     for source in sorted(SOURCES.glob("*.py")):
         done = subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(source), "-d", str(out)],
-                              capture_output=True, text=True)
+                              capture_output=True, text=True,
+                              env={**os.environ, "PYTHONDONTWRITEBYTECODE": "1"})  # it imports the source
         assert done.returncode == 0, f"pythonfmu could not build {source.name}: {done.stderr.strip()}"
     return {path.stem: path for path in out.glob("*.fmu")}
 
