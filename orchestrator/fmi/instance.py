@@ -14,8 +14,11 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
 from orchestrator.errors import SimulationError
+from orchestrator.fmi.value_kinds import C_TYPE
 
 STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
+GET = {kind: f"fmi2Get{kind}" for kind in C_TYPE}
+SET = {kind: f"fmi2Set{kind}" for kind in C_TYPE}
 
 
 def status_reason(status: int) -> str:
@@ -40,6 +43,8 @@ class FmuInstance:
                                modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         self.call("fmi2Instantiate", self.slave.instantiate, callbacks=self._callbacks, loggingOn=logging_on)
         self.c = self.slave.component
+        # fmi2Get<kind> and fmi2Set<kind>, looked up once: the Python master calls them at every step
+        self._functions = {name: getattr(self.slave, name) for name in (*GET.values(), *SET.values())}
         self.can_interpolate = bool(md.coSimulation.canInterpolateInputs)
         self.output_derivative_order = int(md.coSimulation.maxOutputDerivativeOrder or 0)
 
@@ -67,13 +72,13 @@ class FmuInstance:
 
     def get_array(self, kind: str, vrs, values) -> None:
         """fmi2Get<kind> of len(values) variables into the ctypes array `values`."""
-        name = f"fmi2Get{kind}"
-        self.call(name, getattr(self.slave, name), self.c, vrs, len(values), values)
+        name = GET[kind]
+        self.call(name, self._functions[name], self.c, vrs, len(values), values)
 
     def set_array(self, kind: str, vrs, values) -> None:
         """fmi2Set<kind> of len(values) variables from the ctypes array `values`."""
-        name = f"fmi2Set{kind}"
-        self.call(name, getattr(self.slave, name), self.c, vrs, len(values), values)
+        name = SET[kind]
+        self.call(name, self._functions[name], self.c, vrs, len(values), values)
 
     def set_values(self, values: dict) -> None:
         """Set variables by name, each with the fmi2Set function of its type."""
