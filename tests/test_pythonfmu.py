@@ -16,6 +16,7 @@ their fmi2 functions from C, and each call takes the interpreter's lock itself.
 
 from __future__ import annotations
 
+import gc
 import os
 import re
 import subprocess
@@ -111,12 +112,16 @@ def test_a_python_switching_law_drives_our_semi_active_car_as_our_karnopp_fmu_do
 @pytest.mark.parametrize("record,connections", [(["n.count"], []), ([], [Connection("n.count", "m.increment")])])
 def test_a_failing_integer_read_is_reported_alike_by_both_engines(built, record, connections):
     """Reading Counter.count beyond its limit fails (pythonfmu returns fmi2Fatal and logs nothing):
-    recorded or passed on, both engines name the call, the time and the status."""
+    recorded or passed on, both engines name the call, the time and the status. The master then
+    calls the FMU no more (freeing such an instance corrupted the interpreter's memory: a crash
+    a few runs and a garbage collection later)."""
     system = System([Component("n", built["Counter"], {"limit": 5}), Component("m", built["Counter"])], connections)
-    for engine in ENGINES:
-        with pytest.raises(SimulationError) as info:
-            simulate(system, 0.1, 0.01, record, engine=engine)
-        assert str(info.value) == "component 'n' (Counter): fmi2GetInteger at t = 0.06 s failed: status 4 (Fatal)"
+    for _ in range(3):
+        for engine in ENGINES:
+            with pytest.raises(SimulationError) as info:
+                simulate(system, 0.1, 0.01, record, engine=engine)
+            assert str(info.value) == "component 'n' (Counter): fmi2GetInteger at t = 0.06 s failed: status 4 (Fatal)"
+            gc.collect()
 
 
 @pytest.mark.parametrize("connection,message", [

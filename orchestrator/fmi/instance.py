@@ -17,13 +17,9 @@ from orchestrator.errors import SimulationError
 from orchestrator.fmi.value_kinds import C_TYPE
 
 STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
+FATAL = STATUS.index("Fatal")
 GET = {kind: f"fmi2Get{kind}" for kind in C_TYPE}
 SET = {kind: f"fmi2Set{kind}" for kind in C_TYPE}
-
-
-def status_reason(status: int) -> str:
-    """Why a call failed when the FMU logged nothing: e.g. 'status 3 (Error)'."""
-    return f"status {status} ({STATUS[status] if 0 <= status < len(STATUS) else 'not an fmi2Status'})"
 
 
 class FmuInstance:
@@ -32,6 +28,8 @@ class FmuInstance:
     def __init__(self, name: str, md, unzipdir: str, logging_on: bool = False, guid: str | None = None):
         self.name = name
         self.md = md
+        self.unzipdir = unzipdir
+        self.fatal = False  # a call returned fmi2Fatal: FMI 2.0 then allows no further call to the FMU
         self.variables = {v.name: v for v in md.modelVariables}
         self.log: list[tuple[int, str]] = []
         self.time = None  # the simulation time of the calls being made, for error messages
@@ -61,11 +59,15 @@ class FmuInstance:
             return fn(*args, **kwargs)
         except Exception as exc:
             status = getattr(exc, "status", None)  # fmpy's FMICallException has the returned status
-            raise self.failure(what, str(exc) if status is None else status_reason(status)) from None
+            raise self.failure(what, status, str(exc)) from None
 
-    def failure(self, what: str, reason: str) -> SimulationError:
-        """The error of a failed call: what, the simulation time (``self.time``, set by the
-        master) and the FMU's last error lines, else `reason` (when the FMU logged none)."""
+    def failure(self, what: str, status: int | None, reason: str = "") -> SimulationError:
+        """The error of a call that returned `status` (None: it raised for `reason`): what, the
+        simulation time (``self.time``, set by the master) and the FMU's last error lines, else
+        the status or the reason."""
+        self.fatal = self.fatal or status == FATAL
+        if status is not None:
+            reason = f"status {status} ({STATUS[status] if 0 <= status < len(STATUS) else 'not an fmi2Status'})"
         detail = "; ".join(self.error_lines()[-3:]) or reason
         at = "" if self.time is None else f" at t = {self.time:.9g} s"
         return SimulationError(f"component '{self.name}' ({self.md.modelName}): {what}{at} failed: {detail}")
@@ -95,6 +97,7 @@ class FmuInstance:
                 self.call(f"setting {name}", self.slave.setString, vr, [str(value)])
 
     def free(self) -> None:
+        """Terminate and free the instance (the caller makes no call after fmi2Fatal: see `fatal`)."""
         try:
             self.slave.terminate()
         except Exception:

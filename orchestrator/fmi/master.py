@@ -31,7 +31,7 @@ from fmpy import extract
 
 from orchestrator.fmi import native
 from orchestrator.errors import ConfigError
-from orchestrator.fmi.instance import FmuInstance, status_reason
+from orchestrator.fmi.instance import FmuInstance
 from orchestrator.fmi.recording import Recording
 from orchestrator.fmi.system import System, model_description, split_name
 from orchestrator.fmi.value_kinds import C_TYPE, KIND
@@ -258,8 +258,12 @@ def simulate(system: System, stop_time: float, step: float, record: list[str], s
                    progress or (lambda done, total: None))
         return recording.frame(run.native(lib) if lib is not None else run.python())
     finally:
+        # after fmi2Fatal no instance of that FMU may be called, not even freed (pythonfmu's
+        # FMUs corrupt the interpreter's memory if they are): they are left as they are
+        broken = {inst.unzipdir for inst in instances.values() if inst.fatal}
         for inst in instances.values():
-            inst.free()
+            if inst.unzipdir not in broken:
+                inst.free()
         shutil.rmtree(workdir, ignore_errors=True)
 
 
@@ -330,6 +334,6 @@ class _Run:
                              k0, k1, out, data.shape[1], byref(failure)):
                 inst = list(self.instances.values())[failure.fmu]
                 inst.time = t0 + failure.step * h
-                raise inst.failure(native.CALLS[failure.call], status_reason(failure.status))
+                raise inst.failure(native.CALLS[failure.call], failure.status)
             self.progress(min(k1, self.n_steps), self.n_steps)
         return data
