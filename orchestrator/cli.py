@@ -230,6 +230,7 @@ def _run(args) -> None:
     if args.jobs < 1:
         raise ConfigError(f"--jobs {args.jobs}: a number of worker processes >= 1 is required")
     scheduler = _scheduler(args.scheduler)
+    from orchestrator.progress import SweepBar, step_bar
     from orchestrator.study import document
     from orchestrator.study.execute import Executor, Options
     from orchestrator.study.load import load
@@ -241,31 +242,12 @@ def _run(args) -> None:
     say = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     store = args.store or out.parent / ".sweeps" / out.name  # beside the results, which document.write replaces
     executor = Executor(Options(jobs=args.jobs, store=store, scheduler=scheduler, restart=args.restart,
-                                progress=None if args.quiet else _SweepBar(), status=say))
-    result = run(loaded, executor, progress=not args.quiet)
+                                progress=None if args.quiet else SweepBar(), status=say,
+                                step_bar=None if args.quiet else step_bar))
+    result = run(loaded, executor)
     files = document.write(result, out)
     if say:
         say(f"wrote {out}/: {', '.join(files)}")
-
-
-class _SweepBar:
-    """A sweep's progress as a tqdm bar on stderr: points done, failed, and the rate."""
-
-    def start(self, name: str, total: int, done: int, failed: int) -> None:
-        from tqdm import tqdm
-
-        self.failed = failed
-        self.bar = tqdm(total=total, initial=done, desc=f"sweep {name}", unit="pt", file=sys.stderr,
-                        dynamic_ncols=True, smoothing=0.1)
-        self.bar.set_postfix(failed=failed, refresh=False)
-
-    def advance(self, failed: bool) -> None:
-        self.failed += failed
-        self.bar.set_postfix(failed=self.failed, refresh=False)
-        self.bar.update(1)
-
-    def finish(self) -> None:
-        self.bar.close()
 
 
 def _scheduler(address: str | None) -> str | None:

@@ -44,6 +44,7 @@ LAYERS = (
     ("report",),
     ("study",),
     ("identify", "ssp"),
+    ("progress",),  # the command line's progress bars
     ("cli",),
     ("__main__",),
 )

@@ -1,4 +1,4 @@
-"""The sweep engine (orchestrator.study.sweeps): grid, list and contour sweeps in
+"""The sweep engine (orchestrator.study.kinds.design_sweep): grid, list and contour sweeps in
 scenarios, their mistakes as one line, the point store (a run resumes from it,
 a killed run loses no point and runs none twice), failed points recorded, and
 the same results on a dask.distributed LocalCluster as on the process pool."""

@@ -14,8 +14,12 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
 from orchestrator.errors import SimulationError
+from orchestrator.fmi.value_kinds import C_TYPE
 
 STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
+FATAL = STATUS.index("Fatal")
+GET = {kind: f"fmi2Get{kind}" for kind in C_TYPE}
+SET = {kind: f"fmi2Set{kind}" for kind in C_TYPE}
 
 
 class FmuInstance:
@@ -24,6 +28,8 @@ class FmuInstance:
     def __init__(self, name: str, md, unzipdir: str, logging_on: bool = False, guid: str | None = None):
         self.name = name
         self.md = md
+        self.unzipdir = unzipdir
+        self.fatal = False  # a call returned fmi2Fatal: FMI 2.0 then allows no further call to the FMU
         self.variables = {v.name: v for v in md.modelVariables}
         self.log: list[tuple[int, str]] = []
         self.time = None  # the simulation time of the calls being made, for error messages
@@ -35,6 +41,8 @@ class FmuInstance:
                                modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         self.call("fmi2Instantiate", self.slave.instantiate, callbacks=self._callbacks, loggingOn=logging_on)
         self.c = self.slave.component
+        # fmi2Get<kind> and fmi2Set<kind>, looked up once: the Python master calls them at every step
+        self._functions = {name: getattr(self.slave, name) for name in (*GET.values(), *SET.values())}
         self.can_interpolate = bool(md.coSimulation.canInterpolateInputs)
         self.output_derivative_order = int(md.coSimulation.maxOutputDerivativeOrder or 0)
 
@@ -46,14 +54,33 @@ class FmuInstance:
         return [text for status, text in self.log if status >= 2]
 
     def call(self, what: str, fn, *args, **kwargs):
-        """Call fn; on failure raise SimulationError naming the call, the simulation time
-        (``self.time``, set by the master) and the FMU's last error lines."""
+        """Call fn; on failure raise the `failure` of the call."""
         try:
             return fn(*args, **kwargs)
         except Exception as exc:
-            detail = "; ".join(self.error_lines()[-3:]) or str(exc)
-            at = "" if self.time is None else f" at t = {self.time:.9g} s"
-            raise SimulationError(f"component '{self.name}' ({self.md.modelName}): {what}{at} failed: {detail}") from None
+            status = getattr(exc, "status", None)  # fmpy's FMICallException has the returned status
+            raise self.failure(what, status, str(exc)) from None
+
+    def failure(self, what: str, status: int | None, reason: str = "") -> SimulationError:
+        """The error of a call that returned `status` (None: it raised for `reason`): what, the
+        simulation time (``self.time``, set by the master) and the FMU's last error lines, else
+        the status or the reason."""
+        self.fatal = self.fatal or status == FATAL
+        if status is not None:
+            reason = f"status {status} ({STATUS[status] if 0 <= status < len(STATUS) else 'not an fmi2Status'})"
+        detail = "; ".join(self.error_lines()[-3:]) or reason
+        at = "" if self.time is None else f" at t = {self.time:.9g} s"
+        return SimulationError(f"component '{self.name}' ({self.md.modelName}): {what}{at} failed: {detail}")
+
+    def get_array(self, kind: str, vrs, values) -> None:
+        """fmi2Get<kind> of len(values) variables into the ctypes array `values`."""
+        name = GET[kind]
+        self.call(name, self._functions[name], self.c, vrs, len(values), values)
+
+    def set_array(self, kind: str, vrs, values) -> None:
+        """fmi2Set<kind> of len(values) variables from the ctypes array `values`."""
+        name = SET[kind]
+        self.call(name, self._functions[name], self.c, vrs, len(values), values)
 
     def set_values(self, values: dict) -> None:
         """Set variables by name, each with the fmi2Set function of its type."""
@@ -70,6 +97,7 @@ class FmuInstance:
                 self.call(f"setting {name}", self.slave.setString, vr, [str(value)])
 
     def free(self) -> None:
+        """Terminate and free the instance (the caller makes no call after fmi2Fatal: see `fatal`)."""
         try:
             self.slave.terminate()
         except Exception:

@@ -34,7 +34,7 @@ def _table(values: dict) -> str:
 
 
 def scenario_text(title: str, notes: list, systems: list, road: dict) -> str:
-    """A scenario (orchestrator.study.scenario's format) running each (name, car, road) system:
+    """A scenario (the format orchestrator.study.load reads) running each (name, car, road) system:
     Table 3.2's analysis, one road period of 163.84 s after 10 s, three seeds."""
     lines = ["# Written by `python -m orchestrator identify-road`: the identified road as a scenario.",
              "#   python -m orchestrator run THIS_FILE", "",

@@ -19,13 +19,16 @@ def pct(a, b) -> str:
     """The change from b to a in percent, signed."""
     return f"{100.0 * (a - b) / b:+.2f} %"
 
+
 def fmt(v) -> str:
     """Four significant digits."""
     return f"{v:#.4g}"
 
+
 def short_sha256(path: Path) -> str:
     """A file's sha256, its first 16 hex digits (enough to tell FMU builds apart in a report)."""
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+
 
 def road_description(values: dict, fmu: Path, sampled: bool = True) -> str:
     """The road as its Road FMU parameters give it (with its sample spacing if `sampled`)."""
@@ -39,12 +42,14 @@ def road_description(values: dict, fmu: Path, sampled: bool = True) -> str:
     return (f"{source}: " + ", ".join(parts) + f"; V = {values['V']:g} m/s"
             + (f", ds = {values['ds']:.6g} m" if sampled else ""))
 
+
 def enum_or_value(fmu: Path, name: str, value):
     """An enumeration parameter by its item name, anything else as it is."""
     var = next((v for v in model_description(fmu).modelVariables if v.name == name), None)
     if var is not None and var.type == "Enumeration":
         return enum_name(fmu, name, value)
     return value
+
 
 def table(frame: pd.DataFrame) -> list[str]:
     """A DataFrame as a markdown table: 4 significant digits, percentages to 0.01, NaN blank."""

@@ -31,6 +31,7 @@ def plot_acc_dtl(ax, points: pd.DataFrame, curves: pd.DataFrame) -> None:
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
 
+
 def fig92(folders: list[Path], out: Path) -> Path:
     """Fig 9.2: the ACC-DTL chart of each results folder (its metrics.csv and,
     if it has one, curves.csv) side by side, written to `out` (PNG) whole or not at all."""
@@ -61,6 +62,7 @@ def fig92(folders: list[Path], out: Path) -> Path:
     finally:
         partial.unlink(missing_ok=True)
     return out
+
 
 def _read_csv(path: Path, columns) -> pd.DataFrame:
     """A results CSV with the columns a chart needs, or one ConfigError line."""

@@ -32,6 +32,7 @@ def curve_table(result: StudyResult) -> pd.DataFrame:
               for name, frame in curves(result).items() if len(frame)]
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=["curve", "acc", "dtl", "sws"])
 
+
 def _target_points(target: Target, result: StudyResult) -> pd.DataFrame:
     """A target's points: label, acc, dtl."""
     if target.systems:
@@ -44,6 +45,7 @@ def _target_points(target: Target, result: StudyResult) -> pd.DataFrame:
     return pd.DataFrame({"label": [f"{target.label} point {i + 1}" for i in range(len(frame))],
                          "acc": frame["acc"].to_numpy(), "dtl": frame["dtl"].to_numpy()})
 
+
 def _paired_changes(claim: Comparison, result: StudyResult, names) -> dict[str, Interval]:
     """Intervals on the changes from one system to another run on the same roads with the
     same batches (criteria.change_interval), where both are points with batch means."""
@@ -55,6 +57,7 @@ def _paired_changes(claim: Comparison, result: StudyResult, names) -> dict[str, 
         return {}
     return {name: change_interval(s.batch_ms[name], r.batch_ms[name], result.scenario.analysis.confidence)
             for name in names}
+
 
 def compare(claim: Comparison, result: StudyResult) -> Finding:
     """Check a [[claims]] comparison: point against point (ACC, DTL), a curve against a

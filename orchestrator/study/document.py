@@ -43,13 +43,16 @@ RESULT_FILES = ("metrics.csv", "report.md")
 NAMES = {"ACC": "weighted rms body acceleration", "DTL": "rms dynamic tyre load",
          "SWS": "rms suspension working space"}
 
+
 def clear_previous(out: Path) -> None:
     """Remove an earlier run's results so none outlive a failed new run (folders.clear_previous)."""
     folders.clear_previous(out, RESULT_FILES)
 
+
 def write(result: StudyResult, out: Path) -> list[str]:
     """Write all outputs to `out` (replaced whole, folders.write_folder); returns the file names."""
     return folders.write_folder(out, lambda folder: _write_all(result, folder), RESULT_FILES)
+
 
 def _write_all(result: StudyResult, folder: Path) -> list[str]:
     if result.responses:
@@ -81,6 +84,7 @@ def _write_all(result: StudyResult, folder: Path) -> list[str]:
     (folder / "report.md").write_text(_markdown(result, files), encoding="utf-8")
     return ["report.md"] + files
 
+
 def _acc_dtl_plot(result: StudyResult) -> bool:
     """Whether the study draws ACC against DTL (curves.csv, acc_dtl.png): a sweep of a kind that calls for it."""
     return any(kinds.of(sweep).ON_ACC_DTL for sweep in result.sweeps)
@@ -94,6 +98,7 @@ def _write_responses(result: StudyResult, folder: Path) -> list[str]:
     files = ["responses.csv", "responses.png"]
     (folder / "report.md").write_text(_response_markdown(result, files), encoding="utf-8")
     return ["report.md"] + files
+
 
 def _response_markdown(result: StudyResult, files: list[str]) -> str:
     sc, sim = result.scenario, result.scenario.simulation
@@ -122,6 +127,7 @@ def _response_markdown(result: StudyResult, files: list[str]) -> str:
               "## Files", "", *[f"- [{f}]({f})" for f in files], ""]
     return "\n".join(lines)
 
+
 def _excursiontable(responses, step: float) -> pd.DataFrame:
     rows = []
     for r in responses:
@@ -132,6 +138,7 @@ def _excursiontable(responses, step: float) -> pd.DataFrame:
         rows += [{"system": r.spec.name, "signal": name, "before rear contact": before[name],
                   "after rear contact": after[name]} for name in before]
     return pd.DataFrame(rows)
+
 
 def metrics_table(result: StudyResult) -> pd.DataFrame:
     """One row per system: estimates and intervals, then exact and thesis
@@ -158,6 +165,7 @@ def metrics_table(result: StudyResult) -> pd.DataFrame:
                                     for s in result.systems]
     return table
 
+
 def _timeseries(result: StudyResult) -> pd.DataFrame:
     """The analysed record of the first seed of every system, on one time axis."""
     samples = result.scenario.simulation.samples
@@ -168,6 +176,7 @@ def _timeseries(result: StudyResult) -> pd.DataFrame:
         for column in frame.columns.drop("time"):
             table[f"{s.spec.name}/{column}"] = frame[column].to_numpy()
     return table
+
 
 def _systems_rows(specs) -> list[str]:
     """Rows of the conditions table: each system's vehicle, the parameters it sets and its road."""
@@ -182,6 +191,7 @@ def _systems_rows(specs) -> list[str]:
                                           or "(defaults)")
         rows.append(f"| {spec.name} | {vehicle} | {params} | {road_description(spec.road_values, spec.road_fmu)} |")
     return rows
+
 
 def _markdown(result: StudyResult, files: list[str]) -> str:
     sc, sim, an = result.scenario, result.scenario.simulation, result.scenario.analysis
@@ -282,6 +292,7 @@ def _markdown(result: StudyResult, files: list[str]) -> str:
         lines += [f"![{f[:-4]}]({f})\n" for f in damper]
     lines += ["## Files", "", *[f"- [{f}]({f})" for f in files], ""]
     return "\n".join(lines)
+
 
 def _findings_markdown(result: StudyResult) -> list[str]:
     lines = ["## Claims", "",

@@ -16,6 +16,7 @@ the full record's). A measured (non-periodic) road is Hann-windowed throughout.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 from dataclasses import dataclass
 
@@ -62,6 +63,7 @@ PLOT_VARIABLES = {
 HALF_CAR_PARAMETERS = {"Mb": "mb", "Ib": "ib", "Mwf": "mwf", "Mwr": "mwr", "Ktf": "ktf", "Ktr": "ktr", "Ctf": "ctf",
                        "Ctr": "ctr", "Ksf": "ksf", "Ksr": "ksr", "Csf": "csf", "Csr": "csr", "a": "a", "b": "b"}
 
+
 def linear_model(spec: SystemSpec) -> linear.StateSpace | None:
     """The exact linear model of a system's vehicle (closed loop if controlled), or None if it is not linear."""
     v = spec.vehicle_values
@@ -79,6 +81,7 @@ def linear_model(spec: SystemSpec) -> linear.StateSpace | None:
             car = linear.quarter_car_active(mb=v["Mb"], mw=v["Mw"], kt=v["Kt"], ct=v["Ct"], ks=v["Ks"], cs=v["Cs"])
             return linear.close_loop(car, {signal: gains[name] for name, signal in FMU_SIGNALS.items()})
     return None
+
 
 def _half_car_model(spec: SystemSpec) -> linear.StateSpace | None:
     """A half car's exact model: passive, or active under HalfCarLimitedState with an ideal actuator;
@@ -101,10 +104,12 @@ def _half_car_model(spec: SystemSpec) -> linear.StateSpace | None:
                                         wheelbase=v["a"] + v["b"])
     return model
 
+
 def _standard_wiring(spec: SystemSpec, wiring: str = "controlled_quarter_car") -> bool:
     """Whether the controller sees the signals the closed-loop model feeds back (the standard controlled wiring)."""
     pairs = WIRINGS[wiring] + controller_connections(spec.vehicle_fmu, spec.controller_fmu)
     return sorted((c.source, c.target) for c in spec.connections) == sorted(pairs)
+
 
 def road_psd(spec):
     """The road_spectra form the Road FMU generates from, or None for a measured profile
@@ -113,19 +118,23 @@ def road_psd(spec):
     return road_spectra.from_parameters(enum_name(spec.road_fmu, "source", r["source"]), r,
                                         enum_name(spec.road_fmu, "iso_class", r["iso_class"]))
 
+
 def _records(frame: pd.DataFrame, samples: int, end: str = "") -> dict[str, np.ndarray]:
     """One period of each criterion's signal at one end of the car (the master
     also returns the row at the stop time, which would repeat the first)."""
     return {name: frame[column].to_numpy()[:samples] for name, column in criteria_outputs(end).items()}
 
+
 def _psd_options(spec: SystemSpec) -> dict:
     return {"method": "periodogram", "window": "boxcar" if spec.periodic else "hann"}
+
 
 def _record_criteria(rec: dict[str, np.ndarray], spec: SystemSpec, scenario: Scenario):
     """ACC, DTL, SWS of one seed's record."""
     a = scenario.analysis
     return criteria(rec["ACC"], rec["DTL"], rec["SWS"], 1.0 / scenario.simulation.step, weighting=a.weighting,
                     band=a.band, **_psd_options(spec))
+
 
 @dataclass
 class SeedResult:
@@ -138,9 +147,11 @@ class SeedResult:
     periodograms: dict                  # "ACC", "DTL": the record's unweighted PSDs
     record: pd.DataFrame | None         # the time histories, first seed only
 
+
 def _analyse_seed(spec: SystemSpec, frame: pd.DataFrame, scenario: Scenario, keep: bool) -> list[SeedResult]:
     """The seed's contribution at each end of the car (spec.ends)."""
     return [_analyse_end(spec, frame, end, scenario, keep) for end in spec.ends]
+
 
 def _analyse_end(spec: SystemSpec, frame: pd.DataFrame, end: str, scenario: Scenario, keep: bool) -> SeedResult:
     sim, a = scenario.simulation, scenario.analysis
@@ -159,11 +170,12 @@ def _analyse_end(spec: SystemSpec, frame: pd.DataFrame, end: str, scenario: Scen
     return SeedResult(values=tuple(values), batch_ms=batch_ms, frequency=f,
                        periodograms={"ACC": acc, "DTL": load}, record=frame if keep else None)
 
-def simulate_seed(spec: SystemSpec, k: int, scenario: Scenario, record: list[str],
-                          progress: bool) -> list[SeedResult]:
+
+def simulate_seed(spec: SystemSpec, k: int, scenario: Scenario, record: list[str], step_bar=None) -> list[SeedResult]:
     """One seed of one system, simulated and analysed (a pool task)."""
-    frame = simulate_system(spec, scenario.simulation.seeds[k], scenario.simulation, record, progress)
+    frame = simulate_system(spec, scenario.simulation.seeds[k], scenario.simulation, record, step_bar)
     return _analyse_seed(spec, frame, scenario, keep=k == 0)
+
 
 def combine_seeds(spec: SystemSpec, seeds: list[SeedResult], scenario: Scenario) -> SystemResult:
     """A system's result from its seeds: point estimates are the mean over seeds; the
@@ -196,6 +208,7 @@ def combine_seeds(spec: SystemSpec, seeds: list[SeedResult], scenario: Scenario)
                         spectra=spectra, exact_spectra=exact_spectra, first_record=seeds[0].record, batch_ms=batch_ms,
                         unstable=unstable)
 
+
 def exact_criteria(spec: SystemSpec, f: np.ndarray, a) -> tuple[dict | None, dict | None]:
     """Exact criteria and spectra (on the grid f) of a linear system on a generated road, else (None, None).
     A half car's are at the end its result is about, with the rear road exactly delayed. Raises
@@ -221,6 +234,7 @@ def exact_criteria(spec: SystemSpec, f: np.ndarray, a) -> tuple[dict | None, dic
     exact_spectra["DTL"][positive] = S[names["DTL"]] * SCALE["DTL"] ** 2
     return exact, exact_spectra
 
+
 def plot_variables(spec: SystemSpec) -> list[str]:
     """The variables PLOT_VARIABLES names for the system's controller, if the system has them all."""
     names = list(PLOT_VARIABLES.get(spec.controller, ()))
@@ -232,13 +246,17 @@ def plot_variables(spec: SystemSpec) -> list[str]:
         return []
     return names
 
-def simulate_system(spec: SystemSpec, seed: int, sim, record: list[str], progress: bool) -> pd.DataFrame:
-    """One seed of one system (a pool task)."""
+
+def simulate_system(spec: SystemSpec, seed: int, sim, record: list[str], step_bar=None) -> pd.DataFrame:
+    """One seed of one system (a pool task); `step_bar`: a context manager yielding the master's
+    progress callback (Options.step_bar), or None."""
     try:
-        return simulate(spec.build(seed), stop_time=sim.stop_time, step=sim.step, record=record,
-                        record_from=sim.warmup, mode=sim.mode, progress=progress)
+        with step_bar() if step_bar else contextlib.nullcontext() as progress:
+            return simulate(spec.build(seed), stop_time=sim.stop_time, step=sim.step, record=record,
+                            record_from=sim.warmup, mode=sim.mode, progress=progress)
     except SimulationError as exc:
         raise SimulationError(f"system '{spec.name}', seed {seed}: {exc}") from None
+
 
 KILO = 1e3             # thesis units (t, kN/m, kNs/m) <-> SI
 
@@ -249,8 +267,10 @@ ACTIVE_START = (-22.0, -1.5, 1.5)
 
 SPRING_START = (0.0, -1.5, 1.5)
 
+
 class Unusable(Exception):
     """A sweep point that gives no usable design; the message says why."""
+
 
 def design_and_evaluate(base: SystemSpec, design_kind: str, alpha: float, weights: dict, scenario: Scenario):
     """(design, controller parameters, criteria, "exact" or "co-simulated") of the system `base`, its
@@ -280,6 +300,7 @@ def design_and_evaluate(base: SystemSpec, design_kind: str, alpha: float, weight
     c, how = evaluate(system, scenario)
     return design, parameters, c, how
 
+
 def evaluate(spec: SystemSpec, scenario: Scenario):
     """Criteria of a system: exact where it is linear on a generated road (linear.UnstableClosedLoop if its
     loop is unstable), else from co-simulating the first seed."""
@@ -292,7 +313,7 @@ def evaluate(spec: SystemSpec, scenario: Scenario):
     except ConfigError as exc:
         raise Unusable(f"not realisable: {exc}") from None
     try:
-        frame = simulate_system(spec, sim.seeds[0], sim, list(CRITERIA_OUTPUTS.values()), False)
+        frame = simulate_system(spec, sim.seeds[0], sim, list(CRITERIA_OUTPUTS.values()))
     except SimulationError as exc:
         raise Unusable(f"simulation failed: {exc}") from None
     return _record_criteria(_records(frame, sim.samples), spec, scenario), "co-simulated"

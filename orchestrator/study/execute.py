@@ -64,6 +64,8 @@ class Options:
     restart: bool = False              # discard stored points
     progress: Progress | None = None   # shows each sweep's points as they finish
     status: Callable[[str], None] | None = None  # a short line as each task is done
+    step_bar: Callable | None = None   # in-process simulations: a context manager yielding the master's
+                                       # progress(done, total) callback (orchestrator.progress.step_bar)
 
 
 def sha256(path) -> str:
@@ -80,6 +82,7 @@ def point_key(point: dict) -> str:
     """A point's identity: its values as canonical JSON (floats in full precision)."""
     return json.dumps({k: (float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v)
                        for k, v in sorted(point.items())}, sort_keys=True)
+
 
 class PointStore:
     """The append-only record of a sweep's finished points (see the module doc)."""
@@ -139,12 +142,14 @@ class PointStore:
             self._file.close()
             self._file = None
 
+
 @dataclass
 class Task:
     key: str
     label: str
     function: Callable
     args: tuple
+
 
 def _call(function, args) -> dict:
     """Run one task, its failure returned as data (so it reaches the store like a result)."""

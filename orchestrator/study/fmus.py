@@ -19,11 +19,13 @@ FMU_DIR = Path(__file__).resolve().parents[2] / "fmus"
 
 ROAD_FMU = "Road"
 
+
 def vehicle_ends(vehicle_fmu: Path) -> tuple[str, ...]:
     """("front", "rear") for a half car (it has both ends' criteria outputs), else ("",)."""
     outputs = {v.name for v in model_description(vehicle_fmu).modelVariables if v.causality == "output"}
     half = all(out.removeprefix("car.") in outputs for end in HALF_CAR_ENDS for out in criteria_outputs(end).values())
     return HALF_CAR_ENDS if half else ("",)
+
 
 def controller_connections(vehicle_fmu: Path, controller_fmu: Path) -> list[tuple[str, str]]:
     """Connect a controller to a car by variable names: car outputs to the controller's
@@ -37,6 +39,7 @@ def controller_connections(vehicle_fmu: Path, controller_fmu: Path) -> list[tupl
         elif v.causality == "output" and car.get(v.name) == "input":
             pairs.append((f"ctrl.{v.name}", f"car.{v.name}"))
     return pairs
+
 
 def fmu_parameters(ctx, table, fmu, path, reserved=None) -> dict:
     """Check a table of FMU parameters; enumeration items may be given by name."""
@@ -62,6 +65,7 @@ def fmu_parameters(ctx, table, fmu, path, reserved=None) -> dict:
             raise ctx.error(key, value, str(exc)) from None
         checked[name] = value
     return checked
+
 
 def fmu_names(fmu_dir: Path) -> list[str]:
     return sorted(p.stem for p in fmu_dir.glob("*.fmu"))

@@ -133,6 +133,7 @@ def _simulation(ctx, raw, road_fmu) -> Simulation:
     mode = read.choice(ctx, table.get("mode", "ordered"), f"{path}.mode", MODES)
     return Simulation(duration, warmup, step, tuple(seeds), mode)
 
+
 def _analysis(ctx, raw, sim: Simulation) -> Analysis:
     path = "analysis"
     table = raw.get(path, {})
@@ -175,6 +176,7 @@ def _analysis(ctx, raw, sim: Simulation) -> Analysis:
                             f"or a longer duration")
     return Analysis(weighting, (float(band[0]), float(band[1])), ci, batches, confidence)
 
+
 def _response_analysis(ctx, table, path) -> Analysis:
     for key in ("weighting", "band", "ci", "batches", "confidence"):
         if key in table:
@@ -184,6 +186,7 @@ def _response_analysis(ctx, table, path) -> Analysis:
             or len(set(signals)) != len(signals)):
         raise ctx.error(f"{path}.signals", signals, 'a non-empty array of distinct "component.variable" names')
     return Analysis("table2.2", DEFAULT_BAND, "seeds", 2, 0.95, kind="response", signals=tuple(signals))
+
 
 def _response_claim(ctx, raw, k, systems, analysis) -> ResponseClaim:
     path = f"claims[{k}]"
@@ -203,12 +206,14 @@ def _response_claim(ctx, raw, k, systems, analysis) -> ResponseClaim:
                       "a ratio > 0")
     return ResponseClaim(text, subject, reference, tuple(signals), window, ratio)
 
+
 def _connections(ctx, spec, path):
     if not isinstance(spec, list) or not all(
             isinstance(c, list) and len(c) == 2 and all(isinstance(s, str) for s in c) for c in spec):
         raise ctx.error(path, spec, 'an array of ["component.output", "component.input"] pairs is required '
                                     "(components: road, car)")
     return [Connection(src, dst) for src, dst in spec]
+
 
 def _system(ctx, raw, k, sim, fmu_dir, names, scenario_road) -> SystemSpec:
     path = f"systems[{k}]"
@@ -303,6 +308,7 @@ def _system(ctx, raw, k, sim, fmu_dir, names, scenario_road) -> SystemSpec:
                             f"the criteria need the output {output} and {vehicle} has none") from None
     return spec
 
+
 def _vehicle_speed(ctx, path, parameters, vehicle_values, road_values, adjustments):
     """A half car that delays its rear road itself (pade mode) needs the road's speed."""
     V = road_values["V"]
@@ -312,6 +318,7 @@ def _vehicle_speed(ctx, path, parameters, vehicle_values, road_values, adjustmen
     elif abs(parameters["V"] - V) > 1e-9 * V:
         raise ctx.error(f"{path}.parameters.V", parameters["V"], f"must equal the road's V = {V:g} m/s "
                                                                  "(or be left out: it is then set to it)")
+
 
 def _deflection_limit(road_fmu, road_values, source, parameters, vehicle_values, adjustments):
     """The vehicle's deflection_limit from the road's amplitude, where DEFLECTION_MARGIN times that
@@ -332,6 +339,7 @@ def _deflection_limit(road_fmu, road_values, source, parameters, vehicle_values,
         adjustments.append(f"vehicle deflection_limit = {limit:.3g} m, {DEFLECTION_MARGIN:g} x the road's amplitude "
                            f"({what}, {amplitude:.3g} m): a deflection beyond it stops the run as diverging")
 
+
 def _wheelbase(ctx, raw, path, vehicle_values, road, road_values, adjustments):
     """The road's rear track must lag the front by the car's own wheelbase a + b."""
     if not {"a", "b"} <= set(vehicle_values):
@@ -346,6 +354,7 @@ def _wheelbase(ctx, raw, path, vehicle_values, road, road_values, adjustments):
         where = f"{path}.road.wheelbase" if "wheelbase" in raw.get("road", {}) else "road.wheelbase"
         raise ctx.error(where, given, f"must equal the car's a + b = {wheelbase:g} m (or be left out: "
                                       "it is then set to a + b)")
+
 
 def _comparison(ctx, raw, k, systems, sweeps) -> Comparison:
     path = f"claims[{k}]"
@@ -373,6 +382,7 @@ def _comparison(ctx, raw, k, systems, sweeps) -> Comparison:
                                                    "equal DTL (give acc only)")
     return Comparison(text=text, subject=subject, reference=reference, acc=changes.get("acc"),
                       dtl=changes.get("dtl"))
+
 
 def _target(ctx, value, path, systems, sweeps) -> Target:
     names = [n for s in systems for n in s.result_names]

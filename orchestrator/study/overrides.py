@@ -30,6 +30,7 @@ def parse_override(text: str) -> tuple[str, object]:
         value = raw
     return key.strip(), value
 
+
 def _tokens(path: str) -> list:
     tokens = []
     for part in path.split("."):
@@ -40,6 +41,7 @@ def _tokens(path: str) -> list:
             tokens.append(match.group(1))
         tokens += [int(i) for i in re.findall(r"\[(\d+)\]", match.group(2))]
     return tokens
+
 
 def apply_override(raw: dict, path: str, value, schema: dict) -> str:
     """Set one dotted key in the raw scenario; returns its canonical path."""

@@ -29,6 +29,7 @@ class SystemResult:
     batch_ms: dict[str, np.ndarray] | None = None  # criterion -> band mean square of every batch, seed by seed
     unstable: complex | None = None        # a linear system whose closed loop is unstable: its rightmost
 
+
 @dataclass
 class CurveResult:
     """A passive_workspace or weights sweep: one row per requested point with its
@@ -40,6 +41,7 @@ class CurveResult:
     @property
     def usable(self) -> pd.DataFrame:
         return self.points[self.points["reason"] == ""].reset_index(drop=True)
+
 
 @dataclass
 class StudyResult:

@@ -23,15 +23,14 @@ from orchestrator.study.verdicts import Finding
 __all__ = ["run"]
 
 
-def run(scenario: Scenario, executor: Executor | None = None, progress: bool = False) -> StudyResult:
+def run(scenario: Scenario, executor: Executor | None = None) -> StudyResult:
     """Simulate and analyse every system of the scenario, run its sweeps and check its claims.
 
     Parameters
     ----------
     executor : Executor, optional
-        Where the tasks run and the sweep points are stored (default: in this process, in memory).
-    progress : bool
-        Show the master's progress bar for each simulation (in-process runs only).
+        Where the tasks run and the sweep points are stored (default: in this process, in memory);
+        in-process simulations show its Options.step_bar.
 
     Raises
     ------
@@ -48,7 +47,7 @@ def run(scenario: Scenario, executor: Executor | None = None, progress: bool = F
             record = [out for end in spec.ends for out in criteria_outputs(end).values()]
             if k == 0:  # only the first seed's time histories are kept
                 record += (["road.front_height"] if scenario.timeseries else []) + plot_variables(spec)
-            tasks.append((spec, k, scenario, record, progress and executor.in_process))
+            tasks.append((spec, k, scenario, record, executor.options.step_bar if executor.in_process else None))
             labels.append(f"{spec.name}, seed {seed}")
     # each seed is analysed where it ran, in parallel; the seeds are combined here
     seeds = executor.map(simulate_seed, tasks, labels)

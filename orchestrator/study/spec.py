@@ -22,11 +22,13 @@ UNITS = {"ACC": "m/s^2", "DTL": "kN", "SWS": "m"}
 #: The ends of a half car; a quarter car has one end, "".
 HALF_CAR_ENDS = ("front", "rear")
 
+
 def criteria_outputs(end: str = "") -> dict[str, str]:
     """The vehicle output each criterion is computed from, at one end of a half car
     ("front", "rear") or of a quarter car ("")."""
     prefix = f"car.{end}_" if end else "car."
     return {"ACC": f"{prefix}body_acceleration", "DTL": f"{prefix}tyre_load", "SWS": f"{prefix}suspension_deflection"}
+
 
 CRITERIA_OUTPUTS = criteria_outputs()
 
@@ -59,6 +61,7 @@ class Thesis:
     conditions: str = ""
     key: str = ""  # the thesis_tables.toml entry, when referred to by key
 
+
 @dataclass(frozen=True)
 class Simulation:
     duration: float  # recorded seconds per seed
@@ -76,6 +79,7 @@ class Simulation:
         """Samples in one record (the row at the stop time would repeat the first)."""
         return round(self.duration / self.step)
 
+
 @dataclass(frozen=True)
 class Analysis:
     weighting: str
@@ -86,10 +90,12 @@ class Analysis:
     kind: str = "spectra"            # ANALYSIS_KINDS
     signals: tuple[str, ...] = ()    # response: the recorded time histories, "car.output"
 
+
 #: spectra: criteria with intervals from random-road records; response: the
 #: time histories `signals` after a deterministic event (a step in the road),
 #: plotted with time measured from the front wheel's contact.
 ANALYSIS_KINDS = ("spectra", "response")
+
 
 @dataclass(frozen=True)
 class ResponseClaim:
@@ -102,6 +108,7 @@ class ResponseClaim:
     signals: tuple[str, ...]
     window: tuple[float, float]
     ratio: float
+
 
 @dataclass
 class SystemSpec:
@@ -142,6 +149,7 @@ class SystemSpec:
             components.append(Component("ctrl", self.controller_fmu, dict(self.controller_parameters)))
         return System(components=components, connections=list(self.connections))
 
+
 @dataclass(frozen=True)
 class Claim:
     """A claim of the thesis about a sweep, and the check (SWEEP_CLAIMS) that tests it."""
@@ -149,6 +157,7 @@ class Claim:
     check: str
     text: str
     expected_gap: tuple[float, float] | None = None  # five_gain_lowest: range of its largest ACC gap, fraction
+
 
 @dataclass(frozen=True)
 class Target:
@@ -164,6 +173,7 @@ class Target:
     def is_point(self) -> bool:
         return len(self.systems) == 1
 
+
 @dataclass(frozen=True)
 class Comparison:
     """A thesis claim comparing a subject with a reference: the expected relative
@@ -175,6 +185,7 @@ class Comparison:
     reference: Target
     acc: tuple[float, float] | None
     dtl: tuple[float, float] | None
+
 
 @dataclass
 class Scenario:

@@ -64,6 +64,7 @@ def damper_plots(system: SystemResult, folder: Path) -> list[str]:
     plot(system, folder / name)
     return [name]
 
+
 def _plot_force_velocity(system: SystemResult, path: Path) -> None:
     """Damper force against suspension velocity over the first seed's record, with the valve's limits
     (Figs 5.2, 6.5)."""
@@ -88,6 +89,7 @@ def _plot_force_velocity(system: SystemResult, path: Path) -> None:
     ax.legend(fontsize=8, loc="upper left", markerscale=8)
     fig.savefig(path, dpi=120)
 
+
 def _plot_switching(system: SystemResult, path: Path) -> None:
     """The first second of the record: body and relative velocity, demanded and actual coefficient (Figs 6.3, 6.4)."""
     frame = system.first_record
@@ -109,6 +111,7 @@ def _plot_switching(system: SystemResult, path: Path) -> None:
     bottom.legend(fontsize=8)
     top.set_title(f"{system.spec.name}: one second of switching", fontsize=10)
     fig.savefig(path, dpi=120)
+
 
 #: File prefix and plot for each controller in PLOT_VARIABLES.
 DAMPER_PLOTS = {"ClippedOptimal": ("fv", _plot_force_velocity), "Karnopp": ("switching", _plot_switching)}

@@ -14,6 +14,7 @@ __all__ = ["THESIS_KEYS", "thesis_reference"]
 
 THESIS_KEYS = ("ACC", "DTL", "SWS", "source", "conditions")
 
+
 def thesis_reference(ctx, value, path) -> Thesis:
     key = ""
     if isinstance(value, str):

@@ -1,4 +1,4 @@
-"""Benchmarks of the sweep engine (orchestrator.study.sweeps), run as a script by
+"""Benchmarks of the sweep engine (orchestrator.study.kinds.design_sweep), run as a script by
 `make bench` (timings are measured here, never asserted in tests):
 
     .venv/bin/python tests/benchmarks/bench_sweeps.py [--runs 5] [--cosim-runs 3] [--points 16]

@@ -67,6 +67,7 @@ def branch(frame: pd.DataFrame) -> pd.DataFrame:
         n += 1
     return frame.iloc[:n]
 
+
 def acc_at(frame: pd.DataFrame, dtl) -> np.ndarray:
     """ACC of a law's curve at equal DTL (monotone cubic through its branch), NaN where it does not reach."""
     comfort_end = branch(frame).iloc[::-1]
@@ -78,16 +79,19 @@ def acc_at(frame: pd.DataFrame, dtl) -> np.ndarray:
         out[inside] = interpolate.PchipInterpolator(x, y)(dtl[inside])
     return out
 
+
 def acc_on_curve(frame: pd.DataFrame, dtl) -> np.ndarray:
     """ACC along a curve at the given DTL values (NaN where it does not reach), from its end of highest DTL."""
     if len(frame) and frame["dtl"].iloc[0] < frame["dtl"].iloc[-1]:
         frame = frame.iloc[::-1]
     return acc_at(frame.reset_index(drop=True), dtl)
 
+
 def pick(table: pd.DataFrame, also=(), n=7) -> pd.DataFrame:
     """About n rows spread along the table (in its order), and the rows `also`, for the report."""
     rows = set(np.linspace(0, len(table) - 1, min(n, len(table))).round().astype(int)) | set(also)
     return table.iloc[sorted(rows)].reset_index(drop=True)
+
 
 def dtl_range(dtl) -> str:
     return f"{np.min(dtl):.4g}-{np.max(dtl):.4g} kN" if len(dtl) > 1 else f"{dtl[0]:.4g} kN"

@@ -61,6 +61,7 @@ class PassiveSweepSpec:
 
     curve_names = ()            # one curve, named by the sweep
 
+
 @dataclass
 class WeightSweepSpec:
     """A system whose controller is redesigned (DESIGNS) for each of `points`
@@ -108,6 +109,7 @@ def _passive_sweep(ctx, raw, path, name, systems) -> PassiveSweepSpec:
                     "a working space in m")
     return PassiveSweepSpec(name=name, kind="passive_workspace", system=base, ks=ks,
                             points=read.points(ctx, raw, path, 9), sws=sws)
+
 
 def _weight_sweep(ctx, raw, path, name, systems) -> WeightSweepSpec:
     design = read.choice(ctx, read.get(ctx, raw, "design", path, what=f"one of {', '.join(DESIGNS)}"), f"{path}.design",
@@ -273,6 +275,7 @@ def markdown(sweep: CurveResult, result) -> list[str]:
     points = sweep.points[[c for c in dict.fromkeys(columns) if c in sweep.points.columns]]
     lines += ["", *table(points.rename(columns={"acc": "ACC (m/s^2)", "dtl": "DTL (kN)", "sws": "SWS (m)"}))]
     return lines
+
 
 #: How each design of a weights sweep is made, for the report.
 DESIGN_TEXT = {

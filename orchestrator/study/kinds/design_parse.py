@@ -26,6 +26,7 @@ CLAIM_KEYS = {
     "rule": ("select",), "curve": ("pareto_within", "select"), "thesis": ("select",), "sws": ("on_contour",),
 }
 
+
 def parse(ctx, raw, path: str, name: str, kind: str, scope) -> DesignSweepSpec:
     """A grid (axes, Cartesian), list (cases) or contour (axes, solve, range, sws) sweep of one system."""
     systems = scope.systems
@@ -125,6 +126,7 @@ def parse(ctx, raw, path: str, name: str, kind: str, scope) -> DesignSweepSpec:
     spec.claims = [_design_claim(ctx, c, f"{path}.claims[{j}]", spec) for j, c in enumerate(claims_raw)]
     return spec
 
+
 def _axis_values(ctx, spec, where) -> list:
     """An axis: an array of values, or { from, to, points, spacing }."""
     if isinstance(spec, list):
@@ -147,6 +149,7 @@ def _axis_values(ctx, spec, where) -> list:
     values = np.geomspace(start, stop, points) if spacing == "log" else np.linspace(start, stop, points)
     return [float(v) for v in values]
 
+
 def _design_weight(ctx, key, value, where, design) -> float:
     if key not in WEIGHTS:
         raise ctx.error(where, value, f"unknown weight{did_you_mean(key, WEIGHTS)}; weights: {', '.join(WEIGHTS)}")
@@ -156,6 +159,7 @@ def _design_weight(ctx, key, value, where, design) -> float:
     if key == "q3" and design != "spring" and value != 0:
         raise ctx.error(where, value, "the body-acceleration weight q3 belongs to design = \"spring\" only")
     return value
+
 
 def _sweep_value(ctx, parameter, value, where, base: SystemSpec, design):
     """One value of a swept parameter, checked against what it sets (the FMU's bounds, a weight's rule)."""
@@ -189,12 +193,14 @@ def _sweep_value(ctx, parameter, value, where, base: SystemSpec, design):
     checked = fmu_parameters(ctx, {key: value}, fmu, where.rsplit(".", 1)[0] if where.endswith(key) else where)
     return checked[key]
 
+
 def _derived_order(ctx, paths, where):
     """A derived parameter and what it sets cannot both be swept (which would win?)."""
     sets = {"parameters.d": "parameters.Cs", "controller_parameters.soft_ratio": "controller_parameters.C_soft"}
     for derived, target in sets.items():
         if derived in paths and target in paths:
             raise ctx.error(where, list(paths), f"{derived} sets {target}: sweep one of them, not both")
+
 
 def _design_claim(ctx, raw, path, spec: DesignSweepSpec) -> SweepCheck:
     read.keys(ctx, raw, CLAIM_KEYS, path)

@@ -51,6 +51,7 @@ def system_at(spec: DesignSweepSpec, point: dict, scenario):
     weights = {**spec.weights, **values["weights"]}
     return system, weights
 
+
 def derived_values(spec: DesignSweepSpec, point: dict, scenario) -> dict:
     """What the derived parameters of a point set, for the table (e.g. parameters.Cs)."""
     if not any(p in DERIVED for p in point):
@@ -62,6 +63,7 @@ def derived_values(spec: DesignSweepSpec, point: dict, scenario) -> dict:
     if "controller_parameters.soft_ratio" in point:
         out["controller_parameters.C_soft"] = system.controller_values["C_soft"]
     return out
+
 
 def evaluate_point(spec: DesignSweepSpec, point: dict, scenario) -> dict:
     """One point's criteria (a pool task): exact where the system is linear, else by
@@ -81,6 +83,7 @@ def evaluate_point(spec: DesignSweepSpec, point: dict, scenario) -> dict:
         return {"acc": math.nan, "dtl": math.nan, "sws": math.nan, "evaluated": "exact", "reason": str(exc)}
     return {"acc": float(c.acc), "dtl": float(c.dtl), "sws": float(c.sws), "evaluated": how, "reason": reason,
             **extra}
+
 
 def solve_point(spec: DesignSweepSpec, point: dict, target: float, scenario) -> dict:
     """One contour point (a pool task): the `solve` value giving SWS = target, by Brent's
@@ -107,6 +110,7 @@ def solve_point(spec: DesignSweepSpec, point: dict, target: float, scenario) -> 
         reason = f"SWS jumps across the target (SWS = {row['sws']:.4g} m at the root)"
     return {**row, spec.solve: x, "reason": reason, "evaluations": len(evaluations) + 1}
 
+
 def is_exact(spec: DesignSweepSpec, points: list[dict], scenario) -> bool:
     """Whether every point is a linear system on a generated road with nothing redesigned."""
     if spec.design is not None or not points:
@@ -116,6 +120,7 @@ def is_exact(spec: DesignSweepSpec, points: list[dict], scenario) -> bool:
         if linear_model(system) is None or road_psd(system) is None:
             return False
     return True
+
 
 def exact_batch(spec: DesignSweepSpec, points: list[dict], scenario) -> tuple[np.ndarray, np.ndarray]:
     """Exact criteria (P, 3) of the points, batched by road (NaN where the closed loop is

@@ -207,7 +207,6 @@ def markdown(result: DesignSweepResult) -> list[str]:
     return lines
 
 
-
 def _trim(frame: pd.DataFrame, n: int = 40) -> pd.DataFrame:
     if len(frame) <= n:
         return frame

@@ -30,6 +30,7 @@ CHECKS = {
     "select": ("contour",),
 }
 
+
 @dataclass(frozen=True)
 class SweepCheck:
     """A thesis claim about a grid, list or contour sweep and the check (CHECKS) that tests it."""
@@ -51,6 +52,7 @@ class SweepCheck:
     thesis: dict = field(default_factory=dict)      # select: ACC, DTL, SWS and source
     target: float | None = None                     # on_contour: the SWS (default: the sweep's first target)
     best: str = ""                                  # largest_gain: the curve-naming path the gain is ordered by
+
 
 @dataclass
 class DesignSweepSpec:
@@ -93,8 +95,10 @@ class DesignSweepSpec:
         names = list(dict.fromkeys(names))
         return tuple(names) if len(names) > 1 else ()
 
+
 def value_text(v) -> str:
     return f"{v:g}" if isinstance(v, float) else str(v)
+
 
 @dataclass
 class DesignSweepResult:

@@ -110,6 +110,7 @@ def _rows(spec, points, records, scenario, extra=None) -> list[dict]:
         rows.append(row)
     return rows
 
+
 def _exact_records(spec, points: list[dict], keys: list[str], scenario, store: PointStore) -> None:
     """Evaluate the points not yet stored exactly, in one batch, and store them."""
     todo = [(p, k) for p, k in zip(points, keys) if k not in store.records]
@@ -122,6 +123,7 @@ def _exact_records(spec, points: list[dict], keys: list[str], scenario, store: P
                 "result": {"acc": float(v[0]), "dtl": float(v[1]), "sws": float(v[2]), "evaluated": "exact",
                            "reason": linear.unstable_reason(e) if linear.unstable(e) else ""}}
                for (_, k), v, e in zip(todo, values, rightmost)])
+
 
 def _run_grid(spec, scenario, store: PointStore, executor: Executor) -> pd.DataFrame:
     points = spec.cases
@@ -138,6 +140,7 @@ def _run_grid(spec, scenario, store: PointStore, executor: Executor) -> pd.DataF
         frame = _limit_sws(frame, spec.sws_limit)
     return frame
 
+
 def _limit_sws(frame: pd.DataFrame, limit: float) -> pd.DataFrame:
     """Along each curve (in the order of its axis values as given), the points after the first
     whose SWS exceeds the first point's by more than `limit` are set aside (Figs 5.9, 6.9)."""
@@ -152,8 +155,10 @@ def _limit_sws(frame: pd.DataFrame, limit: float) -> pd.DataFrame:
                                          f"({first:.4g} m)")
     return frame
 
+
 def _label(point: dict) -> str:
     return ", ".join(f"{short(p)} = {value_text(v)}" for p, v in point.items())
+
 
 def _run_contour(spec, scenario, store: PointStore, executor: Executor):
     targets = [(case, t) for t in spec.targets for case in spec.cases]

@@ -204,6 +204,7 @@ def _unusable(row, controller_fmu) -> str | None:
             return f"not realisable: {exc}"
     return None
 
+
 def _five_gain_lowest(claim: Claim, spec: EqualWorkspaceSpec, usable) -> Finding:
     """Five-gain ACC against every other law's at equal DTL: at the five-gain
     points (the table) and at the other laws' points (so that no stretch of
@@ -249,6 +250,7 @@ def _five_gain_lowest(claim: Claim, spec: EqualWorkspaceSpec, usable) -> Finding
         why += (f"Not the lowest at {len(above)} point(s): e.g. {law} is {100 * gap:.2f} % lower at "
                 f"DTL {dtl:.4g} kN.")
     return Finding(claim, Verdict.of(lowest, in_range), why, pick(table, [best]))
+
 
 def _suboptimal_meets_full_state(claim: Claim, spec: EqualWorkspaceSpec, usable) -> Finding:
     """Where the sub-optimal law equals Thompson's (K1 + K2 = 0, so that it
@@ -297,6 +299,7 @@ def _suboptimal_meets_full_state(claim: Claim, spec: EqualWorkspaceSpec, usable)
     extremes = [int(np.nanargmin(gap)), int(np.nanargmax(gap)), m]
     return Finding(claim, Verdict.of(meets, drift and not crossings), why, pick(table, extremes))
 
+
 def _meeting(spec: EqualWorkspaceSpec, left, right) -> pd.Series:
     """The equal-workspace sub-optimal design with K1 + K2 = 0, between two points that bracket it."""
     road, V = road_psd(spec), spec.road_values["V"]
@@ -314,6 +317,7 @@ def _meeting(spec: EqualWorkspaceSpec, left, right) -> pd.Series:
         return point["K1"] + point["K2"]
 
     return design(optimize.brentq(k_sum, np.log10(left["q1"]), np.log10(right["q1"]), xtol=1e-9))
+
 
 def _limited_loses_less_than_suboptimal(claim: Claim, spec: EqualWorkspaceSpec, usable) -> Finding:
     """Each law's ACC loss against Thompson's full-state law at equal DTL, along the limited-state curve."""
@@ -360,6 +364,7 @@ def _limited_loses_less_than_suboptimal(claim: Claim, spec: EqualWorkspaceSpec, 
     verdict = (Verdict.NOT_REPRODUCED if not lim_less.any() else Verdict.PARTLY if sub_less.any()
                else Verdict.REPRODUCED)
     return Finding(claim, verdict, why, pick(table, extremes))
+
 
 #: The check of each claim (CLAIMS names them and the laws they need).
 CHECKS = {
