@@ -4,6 +4,7 @@ curve interpolation at equal DTL."""
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,7 +18,7 @@ from orchestrator.fmi.system import did_you_mean
 from orchestrator.study import values as read
 from orchestrator.study.spec import SystemSpec
 
-__all__ = ["Scope", "DESIGNS", "WEIGHTS", "CONTROLLER_FMU", "CLAIM_KEYS", "base_system", "branch", "acc_at",
+__all__ = ["Scope", "DESIGNS", "WEIGHTS", "CONTROLLER_FMU", "CLAIM_KEYS", "base_system", "check_design", "branch", "acc_at",
            "acc_on_curve", "pick", "dtl_range", "short", "unstable_count"]
 
 
@@ -57,6 +58,17 @@ def base_system(ctx, raw, path, systems, what) -> SystemSpec:
                                                 f"systems: {', '.join(by_name)}")
     return by_name[name]
 
+
+def check_design(ctx, path: str, base: SystemSpec, design: str) -> None:
+    """A design gives gains to one controller (DESIGNS): the system must have it, and the active
+    design's model is the chapter-4 car, with no spring or damper."""
+    if base.controller != DESIGNS[design]:
+        raise ctx.error(f"{path}.system", base.name, f"design = {json.dumps(design)} gives gains to a "
+                                                     f"{DESIGNS[design]} controller; this system's controller is "
+                                                     f"{base.controller or 'none'}")
+    if design == "active" and (base.vehicle_values.get("Ks") or base.vehicle_values.get("Cs")):
+        raise ctx.error(f"{path}.system", base.name, "the active design model is the chapter-4 car with no "
+                                                     "spring or damper: its Ks and Cs must be 0")
 
 def branch(frame: pd.DataFrame) -> pd.DataFrame:
     """A curve's points from its comfort end (smallest q1) to its lowest DTL,

@@ -14,7 +14,6 @@ Each point is a task on the study's executor, stored as it finishes.
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -30,7 +29,7 @@ from orchestrator.report.markdown import table
 from orchestrator.study import values as read
 from orchestrator.study.evaluate import Unusable, design_and_evaluate, road_psd
 from orchestrator.study.execute import Executor, Task, point_key
-from orchestrator.study.kinds.common import DESIGNS, WEIGHTS, base_system, unstable_count
+from orchestrator.study.kinds.common import DESIGNS, WEIGHTS, base_system, check_design, unstable_count
 from orchestrator.study.results import CurveResult
 from orchestrator.study.spec import Scenario, SystemSpec
 
@@ -115,13 +114,7 @@ def _weight_sweep(ctx, raw, path, name, systems) -> WeightSweepSpec:
     design = read.choice(ctx, read.get(ctx, raw, "design", path, what=f"one of {', '.join(DESIGNS)}"), f"{path}.design",
                      tuple(DESIGNS))
     base = base_system(ctx, raw, path, systems, f"the system whose {DESIGNS[design]} controller gets the gains")
-    if base.controller != DESIGNS[design]:
-        raise ctx.error(f"{path}.system", base.name, f"design = {json.dumps(design)} gives gains to a "
-                                                     f"{DESIGNS[design]} controller; this system's controller is "
-                                                     f"{base.controller or 'none'}")
-    if design == "active" and (base.vehicle_values.get("Ks") or base.vehicle_values.get("Cs")):
-        raise ctx.error(f"{path}.system", base.name, "the active design model is the chapter-4 car with no "
-                                                     "spring or damper: its Ks and Cs must be 0")
+    check_design(ctx, path, base, design)
     sws = None
     if "sws" in raw:
         sws = read.positive(ctx, raw["sws"], f"{path}.sws", "a working space in m")

@@ -10,7 +10,7 @@ import math
 from orchestrator.fmi.system import did_you_mean
 from orchestrator.study import values as read
 from orchestrator.study.fmus import fmu_parameters
-from orchestrator.study.kinds.common import DESIGNS, WEIGHTS, base_system
+from orchestrator.study.kinds.common import DESIGNS, WEIGHTS, base_system, check_design
 from orchestrator.study.kinds.design_spec import CHECKS, DERIVED, SECTIONS, DesignSweepSpec, SweepCheck
 from orchestrator.study.roads import ROAD_SET_BY_STUDY
 from orchestrator.study.spec import SystemSpec
@@ -29,22 +29,16 @@ CLAIM_KEYS = {
 
 def parse(ctx, raw, path: str, name: str, kind: str, scope) -> DesignSweepSpec:
     """A grid (axes, Cartesian), list (cases) or contour (axes, solve, range, sws) sweep of one system."""
-    systems = scope.systems
     import itertools
 
+    systems = scope.systems
     base = base_system(ctx, raw, path, systems, "the system whose parameters are swept")
     if base.ends != ("",):
         raise ctx.error(f"{path}.system", base.name, "a quarter car is required (a half car has two ends' criteria)")
     design = None
     if "design" in raw:
         design = read.choice(ctx, raw["design"], f"{path}.design", tuple(DESIGNS))
-        if base.controller != DESIGNS[design]:
-            raise ctx.error(f"{path}.system", base.name, f"design = {json.dumps(design)} gives gains to a "
-                                                         f"{DESIGNS[design]} controller; this system's controller "
-                                                         f"is {base.controller or 'none'}")
-        if design == "active" and (base.vehicle_values.get("Ks") or base.vehicle_values.get("Cs")):
-            raise ctx.error(f"{path}.system", base.name, "the active design model is the chapter-4 car with no "
-                                                         "spring or damper: its Ks and Cs must be 0")
+        check_design(ctx, path, base, design)
     weights = {}
     if "weights" in raw:
         if design is None:
