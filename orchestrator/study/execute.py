@@ -174,10 +174,25 @@ def _call_or_raise(function, args):
 
 
 class Executor:
-    """Runs a study's tasks where its Options say (see the module doc)."""
+    """Runs a study's tasks where its Options say (see the module doc). Its local worker
+    processes are started on first use and kept for every later task until `close` (a
+    `with` block closes them); a pool broken by a dead worker is replaced."""
 
     def __init__(self, options: Options | None = None):
         self.options = options or Options()
+        self._workers = None
+
+    def __enter__(self) -> "Executor":
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Stop the worker processes (cancelling tasks not started); the next task starts new ones."""
+        if self._workers is not None:
+            self._workers.shutdown(wait=True, cancel_futures=True)
+            self._workers = None
 
     @property
     def in_process(self) -> bool:
@@ -267,39 +282,48 @@ class Executor:
                 if not finished(task, call(task)):
                     return
         else:
-            _on_pool(tasks, self.options.jobs, finished, raw)
+            from concurrent.futures import ProcessPoolExecutor
+
+            if self._workers is None:
+                self._workers = ProcessPoolExecutor(max_workers=self.options.jobs)
+            try:
+                broken = _on_pool(tasks, self._workers, finished, raw)
+            except BaseException:
+                self.close()  # a failed or interrupted run leaves no task queued
+                raise
+            if broken:  # a worker died: the pool takes no more tasks
+                self.close()
 
 
 def _submitted(task: Task, raw: bool) -> tuple:
     return (task.function, *task.args) if raw else (_call, task.function, task.args)
 
 
-def _on_pool(tasks: list[Task], jobs: int, finished, raw: bool) -> None:
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+def _on_pool(tasks: list[Task], workers, finished, raw: bool) -> bool:
+    """Run the tasks on the pool `workers`; returns whether a worker died (the pool is broken)."""
+    from concurrent.futures import as_completed
     from concurrent.futures.process import BrokenProcessPool
 
-    executor = ProcessPoolExecutor(max_workers=min(jobs, len(tasks)))
-    try:
-        futures = {executor.submit(*_submitted(t, raw)): t for t in tasks}
-        seen = set()
-        for future in as_completed(futures):
-            seen.add(future)
-            try:
-                record = future.result()
-            except BrokenProcessPool as exc:
-                if raw:
-                    raise
-                record = {"status": "failed", "error": f"worker process died: {exc}", "seconds": 0.0}
-            if not finished(futures[future], record):
-                for other in futures:
-                    other.cancel()
-                # the tasks already started run to their end, so the first failure in task order is known
-                for other in futures:
-                    if not other.cancelled() and other not in seen:
-                        finished(futures[other], other.result())
-                return
-    finally:
-        executor.shutdown(wait=True, cancel_futures=True)
+    futures = {workers.submit(*_submitted(t, raw)): t for t in tasks}
+    seen, broken = set(), False
+    for future in as_completed(futures):
+        seen.add(future)
+        try:
+            record = future.result()
+        except BrokenProcessPool as exc:
+            if raw:
+                raise
+            broken = True
+            record = {"status": "failed", "error": f"worker process died: {exc}", "seconds": 0.0}
+        if not finished(futures[future], record):
+            for other in futures:
+                other.cancel()
+            # the tasks already started run to their end, so the first failure in task order is known
+            for other in futures:
+                if not other.cancelled() and other not in seen:
+                    finished(futures[other], other.result())
+            return broken
+    return broken
 
 
 def _on_dask(tasks: list[Task], address: str, finished, raw: bool) -> None:

@@ -38,8 +38,14 @@ def run(scenario: Scenario, executor: Executor | None = None) -> StudyResult:
         Naming the system and seed whose simulation failed (the first in task order).
     """
     executor = executor or Executor()
-    if scenario.analysis.kind == "response":
-        return _run_responses(scenario, executor)
+    with executor:  # its worker processes serve every task of the study, then stop
+        if scenario.analysis.kind == "response":
+            return _run_responses(scenario, executor)
+        return _run_spectra(scenario, executor)
+
+
+def _run_spectra(scenario: Scenario, executor: Executor) -> StudyResult:
+    """Every system for every seed, the seeds combined; then the sweeps and the claims."""
     sim = scenario.simulation
     tasks, labels = [], []
     for spec in scenario.systems:

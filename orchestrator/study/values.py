@@ -1,4 +1,4 @@
-"""The readers of the scenario parsers (orchestrator.study.scenario, orchestrator.study.parse_sweeps):
+"""The readers of the scenario parsers (orchestrator.study.load and the study kinds' parse):
 each takes the error context, the value and its key path, and returns the value checked
 or raises one ConfigError line, ``WHERE: key.path = value: what is allowed``."""
 
