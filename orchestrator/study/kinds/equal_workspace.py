@@ -3,9 +3,6 @@ equal SWS. Each law is designed along an equal-workspace curve (orchestrator.con
 and evaluated exactly in the frequency domain; points whose design did not converge, or
 whose gains the StateFeedback FMU would refuse, are set aside and listed. Each of the
 sweep's thesis claims is then checked against the curves at equal DTL.
-
-Long because its three claim checks, each a page of reasoning about the curves, belong
-with the kind that states them.
 """
 
 from __future__ import annotations
