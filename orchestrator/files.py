@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import stat
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
@@ -14,14 +15,22 @@ __all__ = ["replaced_whole"]
 def replaced_whole(path, mode: str = "w", **options):
     """Write a hidden file beside `path` (``open`` `mode` and `options`), which replaces
     `path` when the block ends and is removed if the block raises, so that `path` is
-    never seen half written. The file has mkstemp's private mode until the caller
-    changes it (``os.fchmod``)."""
-    path = Path(path)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    never seen half written. A symbolic link stays a link: the file it points to is
+    replaced. The file keeps the permissions of the one it replaces (a new one gets
+    the umask's)."""
+    target = Path(os.path.realpath(path))
+    handle, temporary = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
     try:
         with os.fdopen(handle, mode, **options) as out:
+            os.fchmod(out.fileno(), stat.S_IMODE(target.stat().st_mode) if target.exists() else 0o666 & ~_umask())
             yield out
-        os.replace(temporary, path)
+        os.replace(temporary, target)
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
         raise
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)  # reading the umask means setting it: set it straight back
+    os.umask(mask)
+    return mask

@@ -21,6 +21,20 @@ from orchestrator.fmi.system import System, split_name
 from orchestrator.fmi.value_kinds import KIND, PASSED_TYPES
 
 DTYPE = {"Real": np.float64, "Integer": np.int64, "Enumeration": np.int64, "Boolean": np.bool_}
+#: Copies of the record a run holds at its peak: the engines' array, the DataFrame and its time column.
+_COPIES = 2
+
+
+def _free_memory() -> float | None:
+    """Bytes of memory free for a new allocation (Linux: MemAvailable), or None where unknown."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as info:
+            for line in info:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024.0
+    except OSError:
+        pass
+    return None
 
 
 @dataclass(frozen=True)
@@ -64,8 +78,17 @@ class Recording:
         return cls(tuple(record), tuple(var.type for var in variables), tuple(reads), start_time, step, first)
 
     def empty_data(self, n_steps: int) -> np.ndarray:
-        """The array both engines fill: a row per recorded point of a run of n_steps steps."""
-        return np.empty((n_steps + 1 - self.first, len(self.names)))
+        """The array both engines fill: a row per recorded point of a run of n_steps steps.
+        Refuses (ConfigError) a record that would not fit in the memory free here."""
+        shape = (n_steps + 1 - self.first, len(self.names))
+        needed = _COPIES * 8.0 * shape[0] * (shape[1] + 1)
+        free = _free_memory()
+        if free is not None and needed > free:
+            raise ConfigError(f"recording {shape[0]:,} points of {shape[1]} variables (a run of {n_steps:,} steps "
+                              f"of {self.step:g} s) needs about {needed / 2**30:.3g} GiB, more than the "
+                              f"{free / 2**30:.3g} GiB of memory free here: record fewer variables, a shorter "
+                              "interval or with a longer step")
+        return np.empty(shape)
 
     def frame(self, data: np.ndarray) -> pd.DataFrame:
         """The filled array as a DataFrame: `time`, then each column with its type's dtype."""

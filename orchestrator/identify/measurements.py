@@ -92,7 +92,11 @@ def read_csv(path, signals=tuple(SIGNALS)) -> Measurements:
     with handle:
         lines = ((number, line) for number, line in enumerate(handle, start=1)
                  if line.strip() and not line.lstrip().startswith("#"))
-        numbered = list(lines)
+        try:
+            numbered = list(lines)
+        except UnicodeDecodeError as exc:
+            raise ConfigError(f"{file}: not a text CSV file (byte {exc.object[exc.start]:#04x} at offset "
+                              f"{exc.start} of a line is not UTF-8)") from None
     if not numbered:
         raise ConfigError(f"{file}: empty; a header row with the columns {_columns_text(wanted)} is required")
     try:
@@ -138,4 +142,17 @@ def read_csv(path, signals=tuple(SIGNALS)) -> Measurements:
         raise ConfigError(f"{file}: line {numbered[k + 1][0]}, column {TIME} = {time[k]:g}: a step of "
                           f"{steps[k - 1]:g} s from the row before, where the record's step is {step:g} s; "
                           f"uniformly sampled times are required (within {UNIFORM_TOLERANCE:.0%})")
+    for c, name in enumerate(signals):
+        _check_spectrum(file, name, values[:, c + 1])
     return Measurements(path=path, time=time, signals={name: values[:, c + 1] for c, name in enumerate(signals)})
+
+
+def _check_spectrum(file: str, name: str, x: np.ndarray) -> None:
+    """A signal must have a spectrum to fit: not constant, and not so large that its square overflows."""
+    with np.errstate(over="ignore"):
+        power = float(np.mean(np.square(x - x.mean())))
+    if not math.isfinite(power):
+        raise ConfigError(f"{file}: column {name}: values up to {np.max(np.abs(x)):g} are too large for a spectrum "
+                          f"(their squares overflow); values in {SIGNALS[name][0]} are required")
+    if power == 0.0:
+        raise ConfigError(f"{file}: column {name}: constant ({x[0]:g}), so it has no spectrum to fit")

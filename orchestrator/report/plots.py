@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
@@ -72,4 +73,11 @@ def _read_csv(path: Path, columns) -> pd.DataFrame:
         raise ConfigError(f"{path}: cannot be read as CSV ({exc})") from None
     if not set(columns) <= set(table.columns):
         raise ConfigError(f"{path}: columns {', '.join(columns)} are required; it has {', '.join(table.columns)}")
+    for column in columns[1:]:  # the first names the row; the others are plotted
+        values = pd.to_numeric(table[column], errors="coerce")
+        bad = ~np.isfinite(values.to_numpy(dtype=float))
+        if bad.any():
+            row = int(np.flatnonzero(bad)[0])
+            raise ConfigError(f"{path}: line {row + 2} ({table[columns[0]].iloc[row]}), column {column} = "
+                              f"{table[column].iloc[row]}: not a finite number; a chart needs finite values")
     return table

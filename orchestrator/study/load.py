@@ -222,9 +222,13 @@ def _system(ctx, raw, k, sim, fmu_dir, names, scenario_road) -> SystemSpec:
 
     vehicle = read.string(ctx, read.get(ctx, raw, "vehicle", path, what="the vehicle FMU's name"), f"{path}.vehicle")
     available = fmu_names(fmu_dir)
-    if vehicle not in available or vehicle == ROAD_FMU:
-        listed = ", ".join(n for n in available if n != ROAD_FMU) or "none (run `make fmus`)"
-        raise ctx.error(f"{path}.vehicle", vehicle, f"no such vehicle FMU in {fmu_dir}{did_you_mean(vehicle, available)}; "
+    vehicles = [n for n in available if n != ROAD_FMU]
+    listed = ", ".join(vehicles) or "none (run `make fmus`)"
+    if vehicle == ROAD_FMU:
+        raise ctx.error(f"{path}.vehicle", vehicle, f"{ROAD_FMU} is the road, set by the [road] table, not a "
+                                                    f"vehicle; vehicles: {listed}")
+    if vehicle not in vehicles:
+        raise ctx.error(f"{path}.vehicle", vehicle, f"no such vehicle FMU in {fmu_dir}{did_you_mean(vehicle, vehicles)}; "
                                                     f"available: {listed}")
     vehicle_fmu, road_fmu = fmu_dir / f"{vehicle}.fmu", fmu_dir / f"{ROAD_FMU}.fmu"
 
@@ -233,9 +237,13 @@ def _system(ctx, raw, k, sim, fmu_dir, names, scenario_road) -> SystemSpec:
     controller_parameters = {}
     if "controller" in raw:
         controller = read.string(ctx, raw["controller"], f"{path}.controller")
-        if controller not in available or controller in (ROAD_FMU, vehicle):
+        if controller in (ROAD_FMU, vehicle):
+            raise ctx.error(f"{path}.controller", controller, f"{controller} is the system's "
+                                                              f"{'road' if controller == ROAD_FMU else 'vehicle'}, "
+                                                              "not a controller")
+        if controller not in available:
             raise ctx.error(f"{path}.controller", controller,
-                            f"no such controller FMU in {fmu_dir}{did_you_mean(controller, available)}")
+                            f"no such controller FMU in {fmu_dir}{did_you_mean(controller, vehicles)}")
         controller_fmu = fmu_dir / f"{controller}.fmu"
         controller_parameters = fmu_parameters(ctx, raw.get("controller_parameters", {}), controller_fmu,
                                                 f"{path}.controller_parameters")

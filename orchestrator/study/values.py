@@ -23,7 +23,7 @@ def toml_file(path: Path, what: str) -> dict:
     """The TOML file's tables; a missing, unreadable or invalid file is one ConfigError line
     naming it (`what` says what it should be, e.g. "scenario file")."""
     try:
-        return tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        return tomllib.loads(Path(path).read_text(encoding="utf-8-sig"))  # a byte-order mark is no content
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such {what}") from None
     except (OSError, UnicodeDecodeError) as exc:

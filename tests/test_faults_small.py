@@ -1,0 +1,122 @@
+"""Issue 17's smaller faults (item 9), each with its one line and exit status 2, or fixed:
+a scenario with a byte-order mark, the road FMU named as a vehicle or a controller,
+`design --into` a symlinked scenario, identify-road on binary garbage, on values whose
+squares overflow and on a constant signal, run-ssp asked for a record larger than the
+memory, fig92 on a metrics.csv holding NaN."""
+
+from __future__ import annotations
+
+import os
+import stat
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, fmu_path
+from orchestrator.errors import ConfigError
+from orchestrator.study import load as loader
+
+MINIMAL = ROOT / "tests" / "scenarios" / "minimal.toml"
+CH4 = ROOT / "scenarios" / "ch4.toml"
+ACTIVE = "active-table9-1"
+
+
+@pytest.fixture(autouse=True)
+def fmus_built():
+    fmu_path("Road"), fmu_path("QuarterCarPassive"), fmu_path("StateFeedback"), fmu_path("QuarterCarActive")
+
+
+def orchestrator(*args):
+    return subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=120)
+
+
+def one_error_line(proc, status=2) -> str:
+    assert proc.returncode == status, proc.stderr
+    assert "Traceback" not in proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr
+    return lines[0]
+
+
+def test_a_scenario_with_a_byte_order_mark_loads_as_without(tmp_path):
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + MINIMAL.read_bytes())
+    assert loader.load(path).systems == loader.load(MINIMAL).systems
+
+
+@pytest.mark.parametrize("key, message", [
+    ("vehicle", "Road is the road, set by the [road] table, not a vehicle; vehicles: "),
+    ("controller", "Road is the system's road, not a controller"),
+])
+def test_the_road_fmu_named_as_a_vehicle_or_controller_says_what_it_is(tmp_path, key, message):
+    text = MINIMAL.read_text()
+    text = text.replace('vehicle = "QuarterCarPassive"', 'vehicle = "Road"', 1) if key == "vehicle" else \
+        text.replace('vehicle = "QuarterCarPassive"', 'vehicle = "QuarterCarPassive"\ncontroller = "Road"', 1)
+    path = tmp_path / "road.toml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as info:
+        loader.load(path)
+    assert message in str(info.value) and "did you mean" not in str(info.value)
+
+
+def test_design_into_a_symlinked_scenario_keeps_the_link_and_the_mode(tmp_path):
+    target = tmp_path / "real.toml"
+    target.write_text(CH4.read_text())
+    os.chmod(target, 0o640)
+    link = tmp_path / "link.toml"
+    link.symlink_to(target)
+    done = orchestrator("design", "--law", "limited", "--q1", 750, "--q2", 75, "--into", link, "--system", ACTIVE)
+    assert done.returncode == 0, done.stderr
+    assert link.is_symlink() and link.resolve() == target
+    assert stat.S_IMODE(target.stat().st_mode) == 0o640
+    assert next(s for s in loader.load(target).systems if s.name == ACTIVE).controller_parameters
+
+
+def measurements(path, body, n=4096):
+    """A measurements CSV whose body acceleration column is `body` (the others random)."""
+    rng = np.random.default_rng(1)
+    t = np.arange(n) * 0.005
+    with open(path, "w") as out:
+        out.write("time,body_acceleration,arm_acceleration,suspension_displacement\n")
+        for k in range(n):
+            out.write(f"{t[k]:.3f},{body[k]:.6g},{rng.normal():.6g},{0.01 * rng.normal():.6g}\n")
+    return path
+
+
+@pytest.mark.parametrize("what, message", [
+    ("garbage", "not a text CSV file (byte "),
+    ("huge", "column body_acceleration: values up to "),
+    ("constant", "column body_acceleration: constant (0.5), so it has no spectrum to fit"),
+])
+def test_identify_road_on_bad_measurements_is_one_line(tmp_path, what, message):
+    path = tmp_path / f"{what}.csv"
+    if what == "garbage":
+        path.write_bytes(bytes(np.random.default_rng(2).integers(128, 256, 3000, dtype=np.uint8)))
+    else:
+        n = 4096
+        body = np.full(n, 0.5) if what == "constant" else 1e200 * np.random.default_rng(3).normal(size=n)
+        measurements(path, body, n)
+    line = one_error_line(orchestrator("identify-road", path, "--speed", 20, "--out", tmp_path / "out"))
+    assert str(path) in line and message in line
+    assert not (tmp_path / "out").exists()
+
+
+def test_run_ssp_refuses_a_record_larger_than_the_memory(tmp_path):
+    ssp = tmp_path / "passive.ssp"
+    exported = orchestrator("export-ssp", MINIMAL, ssp, "--system", "passive")
+    assert exported.returncode == 0, exported.stderr
+    line = one_error_line(orchestrator("run-ssp", ssp, "--out", tmp_path / "out.csv", "--stop-time", "1e6"))
+    assert "GiB of memory free here" in line and not (tmp_path / "out.csv").exists()
+
+
+def test_fig92_refuses_a_metrics_table_holding_nan(tmp_path):
+    folder = tmp_path / "cond"
+    folder.mkdir()
+    (folder / "metrics.csv").write_text("system,ACC,DTL\npassive,1.2,0.8\nactive,1.0,nan\n")
+    line = one_error_line(orchestrator("fig92", folder, "--out", tmp_path / "fig.png"))
+    assert line.endswith("metrics.csv: line 3 (active), column DTL = nan: not a finite number; a chart needs "
+                         "finite values")
+    assert not (tmp_path / "fig.png").exists()
