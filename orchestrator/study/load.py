@@ -13,7 +13,6 @@ import json
 import math
 from pathlib import Path
 
-from orchestrator.analysis import road_spectra
 from orchestrator.analysis.spectra import DEFAULT_BAND
 from orchestrator.analysis.weighting import WEIGHTINGS
 from orchestrator.errors import ConfigError
@@ -25,7 +24,7 @@ from orchestrator.study import values as read
 from orchestrator.study.fmus import FMU_DIR, ROAD_FMU, controller_connections, fmu_names, fmu_parameters, vehicle_ends
 from orchestrator.study.kinds.common import CLAIM_KEYS, Scope
 from orchestrator.study.overrides import PARAMETERS, apply_override, parse_override
-from orchestrator.study.roads import ROAD_SET_BY_STUDY, one_period
+from orchestrator.study.roads import ROAD_SET_BY_STUDY, deflection_limit, one_period, vehicle_speed, wheelbase
 from orchestrator.study.spec import (
     ANALYSIS_KINDS,
     CRITERIA_OUTPUTS,
@@ -41,13 +40,8 @@ from orchestrator.study.spec import (
 )
 from orchestrator.study.thesis import THESIS_KEYS, thesis_reference
 
-__all__ = ["load", "SCHEMA", "DEFLECTION_MARGIN", "RESERVED_NAMES"]
+__all__ = ["load", "SCHEMA", "RESERVED_NAMES"]
 
-#: A vehicle FMU stops the run when a deflection passes its deflection_limit (a diverging response);
-#: where the road makes its 10 m default too tight, the loader sets it to this many times the road's
-#: amplitude: a stable car's deflection stays within a few amplitudes, and a diverging one passes any
-#: bound within a few e-folding times.
-DEFLECTION_MARGIN = 10.0
 
 CI_METHODS = ("batch_means", "seeds")
 
@@ -287,11 +281,11 @@ def _system(ctx, raw, k, sim, fmu_dir, names, scenario_road) -> SystemSpec:
         where = f"{path}.wiring"
     vehicle_values = {**parameter_defaults(vehicle_fmu), **parameters}
     if any(c.source.startswith("road.rear_") for c in connections):
-        _wheelbase(ctx, raw, path, vehicle_values, road, road_values, adjustments)
+        wheelbase(ctx, raw, path, vehicle_values, road, road_values, adjustments)
     if ends == HALF_CAR_ENDS and "V" in vehicle_values:
-        _vehicle_speed(ctx, path, parameters, vehicle_values, road_values, adjustments)
+        vehicle_speed(ctx, path, parameters, vehicle_values, road_values, adjustments)
     if "deflection_limit" in vehicle_values and "deflection_limit" not in parameters:
-        _deflection_limit(road_fmu, road_values, source, parameters, vehicle_values, adjustments)
+        deflection_limit(road_fmu, road_values, source, parameters, vehicle_values, adjustments)
 
     thesis = thesis_reference(ctx, raw["thesis"], f"{path}.thesis") if "thesis" in raw else None
     spec = SystemSpec(name=name, vehicle=vehicle, vehicle_fmu=vehicle_fmu, road_fmu=road_fmu,
@@ -315,53 +309,6 @@ def _system(ctx, raw, k, sim, fmu_dir, names, scenario_road) -> SystemSpec:
             raise ctx.error(f"{path}.vehicle", vehicle,
                             f"the criteria need the output {output} and {vehicle} has none") from None
     return spec
-
-
-def _vehicle_speed(ctx, path, parameters, vehicle_values, road_values, adjustments):
-    """A half car that delays its rear road itself (pade mode) needs the road's speed."""
-    V = road_values["V"]
-    if "V" not in parameters:
-        parameters["V"] = vehicle_values["V"] = V
-        adjustments.append(f"vehicle V = {V:g} m/s, the road's (its Pade delay is wheelbase / V)")
-    elif abs(parameters["V"] - V) > 1e-9 * V:
-        raise ctx.error(f"{path}.parameters.V", parameters["V"], f"must equal the road's V = {V:g} m/s "
-                                                                 "(or be left out: it is then set to it)")
-
-
-def _deflection_limit(road_fmu, road_values, source, parameters, vehicle_values, adjustments):
-    """The vehicle's deflection_limit from the road's amplitude, where DEFLECTION_MARGIN times that
-    amplitude exceeds the FMU's default: a step's height, or 4 x the rms height of a generated
-    profile. A measured profile is a real road, on which the default is beyond any car."""
-    if source == "step":
-        amplitude, what = abs(road_values["step_height"]), "the step's height"
-    else:
-        iso_class = enum_name(road_fmu, "iso_class", road_values["iso_class"])
-        psd = road_spectra.from_parameters(source, road_values, iso_class)
-        if psd is None:
-            return
-        amplitude = 4.0 * psd.profile_rms(road_values["length"], road_values["ds"])
-        what = "4 x the profile's rms height"
-    limit = DEFLECTION_MARGIN * amplitude
-    if limit > vehicle_values["deflection_limit"]:
-        parameters["deflection_limit"] = vehicle_values["deflection_limit"] = limit
-        adjustments.append(f"vehicle deflection_limit = {limit:.3g} m, {DEFLECTION_MARGIN:g} x the road's amplitude "
-                           f"({what}, {amplitude:.3g} m): a deflection beyond it stops the run as diverging")
-
-
-def _wheelbase(ctx, raw, path, vehicle_values, road, road_values, adjustments):
-    """The road's rear track must lag the front by the car's own wheelbase a + b."""
-    if not {"a", "b"} <= set(vehicle_values):
-        return
-    wheelbase = vehicle_values["a"] + vehicle_values["b"]
-    given = raw.get("road", {}).get("wheelbase", road.get("wheelbase"))
-    if given is None:
-        road["wheelbase"] = road_values["wheelbase"] = wheelbase
-        adjustments.append(f"road wheelbase = a + b = {wheelbase:g} m, the car's, so the rear wheel meets "
-                           f"the front wheel's road {wheelbase:g} m / V later")
-    elif abs(given - wheelbase) > 1e-9 * wheelbase:
-        where = f"{path}.road.wheelbase" if "wheelbase" in raw.get("road", {}) else "road.wheelbase"
-        raise ctx.error(where, given, f"must equal the car's a + b = {wheelbase:g} m (or be left out: "
-                                      "it is then set to a + b)")
 
 
 def _comparison(ctx, raw, k, systems, sweeps) -> Comparison:
