@@ -14,7 +14,10 @@
 
 Exit status: 0 done, 1 an FMU failed (SimulationError) or a design has no
 stabilising optimum (NoSolutionError), 2 a user mistake (ConfigError or bad
-arguments). Errors are one line on stderr, no traceback.
+arguments), 3 the system refused a write (EnvironmentFault: full disk,
+read-only folder, no permission), 130 interrupted. Errors are one line on
+stderr, no traceback; `python -m orchestrator --debug COMMAND ...` raises them
+instead, with their traceback.
 
 This module parses arguments, calls the layer that does the work and prints what
 it returns. Each command imports its modules inside its function, deliberately:
@@ -31,7 +34,7 @@ import sys
 from pathlib import Path
 
 from orchestrator.control.laws import DESIGN_ROADS
-from orchestrator.errors import ConfigError, NoSolutionError, SimulationError
+from orchestrator.errors import ConfigError, EnvironmentFault, NoSolutionError, SimulationError
 
 
 class _Parser(argparse.ArgumentParser):
@@ -43,13 +46,16 @@ class _Parser(argparse.ArgumentParser):
 
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="python -m orchestrator", description="Co-simulation studies of vehicle suspensions.")
+    parser.add_argument("--debug", action="store_true",
+                        help="show the traceback of an error instead of its one line")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     run = commands.add_parser("run", help="run a scenario and write its results",
                               description="Simulate every system of a scenario and write metrics.csv, "
                                           "report.md and plots.")
     run.add_argument("scenario", type=Path, metavar="SCENARIO", help="scenario file (TOML), e.g. scenarios/ch3.toml")
     run.add_argument("--out", type=Path, metavar="DIR",
-                     help="results folder, replaced whole (default: results/<scenario name>)")
+                     help="results folder, replaced whole once the new one is complete; only a results folder "
+                          "this tool wrote is replaced (default: results/<scenario name>)")
     run.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                      help="override a scenario key, e.g. --set simulation.duration=20.48 or "
                           "--set systems.passive.parameters.Cs=2000 (repeatable)")
@@ -231,6 +237,7 @@ def _run(args) -> None:
         raise ConfigError(f"--jobs {args.jobs}: a number of worker processes >= 1 is required")
     scheduler = _scheduler(args.scheduler)
     from orchestrator.progress import SweepBar, step_bar
+    from orchestrator.report import folders
     from orchestrator.study import document
     from orchestrator.study.execute import Executor, Options
     from orchestrator.study.load import load
@@ -238,7 +245,7 @@ def _run(args) -> None:
 
     out = args.out or Path("results") / args.scenario.stem
     loaded = load(args.scenario, args.overrides)  # a mistake in it leaves earlier results alone
-    document.clear_previous(out)  # a run that fails must not leave an earlier result looking current
+    folders.prepare(out)  # an --out that cannot be replaced or written is refused before the run
     say = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     store = args.store or out.parent / ".sweeps" / out.name  # beside the results, which document.write replaces
     executor = Executor(Options(jobs=args.jobs, store=store, scheduler=scheduler, restart=args.restart,
@@ -309,19 +316,24 @@ def _design_law(args, request) -> None:
     print(json.dumps(law.summary, indent=2))
 
 
+#: The exit status of each kind of error (the module docstring's list); 130 for an interrupt.
+EXIT_STATUS = {ConfigError: 2, SimulationError: 1, NoSolutionError: 1, EnvironmentFault: 3}
+
+
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     try:
         {"run": _run, "design": _design, "design-half-car": _design_half_car, "export-ssp": _export_ssp,
          "run-ssp": _run_ssp,
          "fig92": _fig92, "identify-road": _identify_road}[args.command](args)
-    except ConfigError as exc:
+    except tuple(EXIT_STATUS) as exc:
+        if args.debug:
+            raise
         print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except (SimulationError, NoSolutionError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
+        return next(status for kind, status in EXIT_STATUS.items() if isinstance(exc, kind))
     except KeyboardInterrupt:
-        print("error: interrupted; no results written", file=sys.stderr)
+        if args.debug:
+            raise
+        print("error: interrupted; no results written (an earlier result is kept)", file=sys.stderr)
         return 130
     return 0

@@ -1,10 +1,10 @@
 """The ways a run can fail, told apart so the command line can answer each
 properly: a user mistake (exit status 2), a failing FMU or a request whose answer
-does not exist (exit status 1)."""
+does not exist (exit status 1), a system that refuses a write (exit status 3)."""
 
 from __future__ import annotations
 
-__all__ = ["ConfigError", "SimulationError", "NoSolutionError"]
+__all__ = ["ConfigError", "SimulationError", "NoSolutionError", "EnvironmentFault"]
 
 
 class ConfigError(Exception):
@@ -20,3 +20,13 @@ class SimulationError(Exception):
 class NoSolutionError(Exception):
     """A well-formed request with no answer, e.g. a design whose index has no
     stabilising optimum; the message is one line with the evidence."""
+
+
+class EnvironmentFault(Exception):
+    """The system refused to write a result (full disk, read-only or missing
+    folder, no permission); the message is one line naming the path and the
+    OS error."""
+
+    @classmethod
+    def writing(cls, path, exc: OSError) -> "EnvironmentFault":
+        return cls(f"{path}: cannot be written ({exc.strerror or exc})")

@@ -27,6 +27,25 @@ def scenario_error(path, overrides=()) -> str:
     return message
 
 
+def earlier_result(out: Path, files=("metrics.csv", "report.md")) -> dict[str, bytes]:
+    """Write a results folder as an earlier run of this tool would (its marker included),
+    each file holding its own name; returns every file's bytes, to check it is kept."""
+    from orchestrator.report import folders
+
+    def write(folder: Path) -> list[str]:
+        for name in files:
+            (folder / name).write_text(f"{name} of an earlier run\n")
+        return list(files)
+
+    folders.write_folder(out, write)
+    return folder_bytes(out)
+
+
+def folder_bytes(folder: Path) -> dict[str, bytes]:
+    """Every file of `folder` (not below it) by name, as bytes."""
+    return {p.name: p.read_bytes() for p in sorted(Path(folder).iterdir()) if p.is_file()}
+
+
 def fmu_path(name: str) -> Path:
     path = FMU_DIR / f"{name}.fmu"
     if not path.exists():

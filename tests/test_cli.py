@@ -10,7 +10,7 @@ import sys
 import pandas as pd
 import pytest
 
-from conftest import ROOT, fmu_path
+from conftest import ROOT, earlier_result, fmu_path, folder_bytes
 
 MINIMAL = ROOT / "tests" / "scenarios" / "minimal.toml"
 COLUMNS = ["system", "ACC", "ACC_lo", "ACC_hi", "DTL", "DTL_lo", "DTL_hi", "SWS", "SWS_lo", "SWS_hi",
@@ -47,7 +47,8 @@ def finished(tmp_path_factory):
 
 def test_run_writes_complete_results(finished):
     names = sorted(p.name for p in finished.iterdir())
-    assert names == ["metrics.csv", "psd_asymmetric.png", "psd_passive.png", "report.md", "timeseries.csv"]
+    assert names == [".suspension-cosim-results", "metrics.csv", "psd_asymmetric.png", "psd_passive.png",
+                     "report.md", "timeseries.csv"]
     assert not list(finished.parent.glob(".*partial*"))
 
 
@@ -96,14 +97,13 @@ def test_bad_arguments_exit_2():
     assert orchestrator("walk", MINIMAL).returncode == 2
 
 
-def test_fmu_failure_exit_1_with_its_log_and_no_stale_results(tmp_path):
+def test_fmu_failure_exit_1_with_its_log_and_the_earlier_result_kept(tmp_path):
     out = tmp_path / "out"
-    out.mkdir()
-    (out / "metrics.csv").write_text("from an earlier run\n")
+    before = earlier_result(out)
     line = one_error_line(orchestrator("run", MINIMAL, "--out", out, "--quiet", "--set", "road.source=file",
                                        "--set", "road.file=/no/such/road.csv"), 1)
     assert "system 'passive', seed 1" in line and "/no/such/road.csv" in line
-    assert not out.exists(), "the earlier run's results must not outlive a failed run"
+    assert folder_bytes(out) == before, "a failed run must leave the earlier result as it was"
     assert not list(tmp_path.glob(".*partial*"))
 
 
@@ -117,11 +117,10 @@ def test_refuses_to_replace_a_folder_that_is_not_results(tmp_path):
 def test_default_out_is_results_slash_stem(tmp_path):
     # A mistake in the scenario stops before anything is touched: nothing is lost.
     stale = tmp_path / "results" / "minimal"
-    stale.mkdir(parents=True)
-    (stale / "report.md").write_text("old\n")
+    before = earlier_result(stale, ["report.md"])
     one_error_line(orchestrator("run", MINIMAL, "--set", "simulation.step=-1", cwd=tmp_path), 2)
-    assert (stale / "report.md").read_text() == "old\n"
+    assert folder_bytes(stale) == before
     # A valid run replaces it, in results/<scenario stem> by default.
     done = orchestrator("run", MINIMAL, "--quiet", "--set", "simulation.seeds=[1]", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
-    assert (stale / "metrics.csv").exists() and (stale / "report.md").read_text() != "old\n"
+    assert (stale / "metrics.csv").exists() and (stale / "report.md").read_bytes() != before["report.md"]

@@ -19,7 +19,7 @@ import sys
 import pytest
 from fmpy.fmi1 import FMICallException
 
-from conftest import ROOT, Instance, fmu_path
+from conftest import ROOT, Instance, earlier_result, fmu_path, folder_bytes
 from orchestrator.errors import SimulationError
 from orchestrator.fmi.master import simulate
 from orchestrator.study import load as loader
@@ -54,9 +54,7 @@ def test_a_diverging_system_stops_with_one_line_and_status_1_also_on_worker_proc
     lines = {}
     for jobs in ("1", "2"):
         out = tmp_path / f"out{jobs}"
-        out.mkdir()
-        for name in ("metrics.csv", "report.md"):  # an earlier run's results must not outlive this one
-            (out / name).write_text("earlier run\n")
+        before = earlier_result(out)  # kept as it was by the failed run
         done = run_cli(str(path), "--out", str(out), "--jobs", jobs)
         assert done.returncode == 1, done.stderr
         assert done.stdout == ""
@@ -66,7 +64,8 @@ def test_a_diverging_system_stops_with_one_line_and_status_1_also_on_worker_proc
         start, end, value = float(match["start"]), float(match["end"]), float(match["value"])
         assert end == pytest.approx(start + 0.002) and 0.5 < end < 5.12
         assert 10.0 < abs(value) < 11.0  # stopped at the first step beyond the bound, not at 1e64
-        assert not out.exists() or not any(out.iterdir()), "a result that looks complete was written"
+        assert folder_bytes(out) == before, "the earlier result was changed"
+        assert not list(tmp_path.glob(".*partial*")), "a partial result was left behind"
         lines[jobs] = done.stderr
     assert lines["1"] == lines["2"]
 

@@ -97,7 +97,8 @@ def test_round_trip_identifies_g_and_p(capsys, tmp_path, measured, road):
     assert float(g["lo"]) < float(g["value"]) < float(g["hi"]) and float(slope["lo"]) < float(slope["value"]) < float(slope["hi"])
     assert float(g["lo"]) <= G <= float(g["hi"]), "the 95 % interval on G misses the true value"
     assert estimates["Mb"]["fitted"] == "false" and float(estimates["Mb"]["value"]) == 340.0
-    assert sorted(p.name for p in out.iterdir()) == ["estimates.csv", "psd.csv", "psd.png", "report.md"]
+    assert sorted(p.name for p in out.iterdir()) == [".suspension-cosim-results", "estimates.csv", "psd.csv",
+                                                     "psd.png", "report.md"]
     assert not list(tmp_path.glob(".*partial*"))
     report = (out / "report.md").read_text()
     assert "fit residual" in report and "![measured and modelled PSDs](psd.png)" in report
@@ -189,8 +190,8 @@ def test_identification_from_table_8_1_rms_values(capsys, tmp_path):
     assert "residual at thesis's G, p" in report
     assert [s.name for s in loader.load(path).systems] == ["A-soft", "A-normal", "B-soft", "B-normal",
                                                              "C-soft", "C-normal"]
-    assert sorted(p.name for p in out.iterdir()) == ["estimates.csv", "psd_A.png", "psd_B.png", "psd_C.png",
-                                                     "report.md", "rms.csv"]
+    assert sorted(p.name for p in out.iterdir()) == [".suspension-cosim-results", "estimates.csv", "psd_A.png",
+                                                     "psd_B.png", "psd_C.png", "report.md", "rms.csv"]
 
 
 # ------------------------------------------------------------ malformed input

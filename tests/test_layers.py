@@ -37,7 +37,8 @@ PACKAGE = ROOT / "orchestrator"
 
 #: The packages (and top-level modules) of orchestrator/, from the bottom layer up.
 LAYERS = (
-    ("__init__", "errors", "files", "figures", "data"),  # the package itself and what every layer may use
+    ("__init__", "errors"),  # the package itself and its errors, which every layer may use
+    ("files", "figures", "data"),  # helpers every layer may use (a refused write is an errors.EnvironmentFault)
     ("fmi",),
     ("analysis",),
     ("control",),

@@ -12,13 +12,13 @@ from pathlib import Path
 import numpy as np
 
 from orchestrator.report import folders as results
-from orchestrator.errors import ConfigError
+from orchestrator.errors import ConfigError, EnvironmentFault
 from orchestrator.figures import new_figure
 from orchestrator.identify.fit import CLUSTER_BINS, TABLE_3_1, VEHICLE_UNITS, PsdFit, RmsFit, model_psd
 from orchestrator.identify.measurements import SIGNALS
 
 __all__ = ["scenario_text", "write_scenario", "psd_scenario", "rms_scenario", "write_psd_results",
-           "write_rms_results", "psd_summary", "rms_summary", "RESULT_FILES"]
+           "write_rms_results", "psd_summary", "rms_summary"]
 
 # ------------------------------------------------------------------ scenario
 
@@ -64,7 +64,7 @@ def write_scenario(path, text: str) -> Path:
         path.parent.mkdir(parents=True, exist_ok=True)
         handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".toml")
     except OSError as exc:
-        raise ConfigError(f"--write-scenario {path}: cannot be written ({exc.strerror or exc})") from None
+        raise EnvironmentFault.writing(path, exc) from exc
     try:
         with os.fdopen(handle, "w", encoding="utf-8") as out:
             out.write(text)
@@ -74,6 +74,8 @@ def write_scenario(path, text: str) -> Path:
             raise ConfigError(f"--write-scenario {path}: the scenario would not load: {exc}") from None
         os.chmod(temporary, 0o644)
         os.replace(temporary, path)
+    except OSError as exc:
+        raise EnvironmentFault.writing(path, exc) from exc
     finally:
         Path(temporary).unlink(missing_ok=True)
     return path
@@ -142,10 +144,6 @@ def rms_summary(result: RmsFit) -> list[str]:
 
 # -------------------------------------------------------------------- output
 
-#: Files that identify a folder as an earlier identification (safe to replace).
-RESULT_FILES = ("estimates.csv", "report.md")
-
-
 _LABELS = {"body_acceleration": ("body acceleration", "(m/s$^2$)$^2$/Hz"),
            "arm_acceleration": ("suspension arm acceleration", "(m/s$^2$)$^2$/Hz"),
            "suspension_displacement": ("suspension displacement", "m$^2$/Hz")}
@@ -208,7 +206,7 @@ def write_psd_results(result: PsdFit, out: Path) -> list[str]:
         (folder / "report.md").write_text("\n".join(lines), encoding="utf-8")
         return ["estimates.csv", "psd.csv", "psd.png", "report.md"]
 
-    return results.write_folder(out, write, RESULT_FILES)
+    return results.write_folder(out, write)
 
 
 def write_rms_results(result: RmsFit, out: Path) -> list[str]:
@@ -306,4 +304,4 @@ def write_rms_results(result: RmsFit, out: Path) -> list[str]:
         (folder / "report.md").write_text("\n".join(lines), encoding="utf-8")
         return files + ["report.md"]
 
-    return results.write_folder(out, write, RESULT_FILES)
+    return results.write_folder(out, write)

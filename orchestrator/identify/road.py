@@ -12,6 +12,7 @@ from pathlib import Path
 
 from orchestrator.errors import ConfigError
 from orchestrator.identify import fit as fitting, measurements, report
+from orchestrator.report import folders
 
 __all__ = ["Identification", "identify_road"]
 
@@ -50,8 +51,9 @@ def identify_road(csv=None, rms=None, *, speed=None, vehicle=(), band=None, sign
                 raise ConfigError(f"{option}: not used with --rms (the file gives each road's speed, the band "
                                   "of its values and which values there are)")
         data = fitting.read_rms(rms, vehicle, arm, n_co)
-        result = fitting.fit_rms(data, names, p=3.0 if p is None else p, confidence=confidence)
         out = out or Path("results") / f"identify-{Path(rms).stem}"
+        folders.prepare(out)  # refused before the fit, not after
+        result = fitting.fit_rms(data, names, p=3.0 if p is None else p, confidence=confidence)
         files = report.write_rms_results(result, out)
         return Identification(report.rms_summary(result), out, files,
                               report.rms_scenario(result) if scenario else None)
@@ -61,9 +63,10 @@ def identify_road(csv=None, rms=None, *, speed=None, vehicle=(), band=None, sign
     car = fitting.parse_vehicle(vehicle)
     band = fitting.PSD_BAND if band is None else tuple(band)
     measured = measurements.read_csv(csv, _signals(signals))
+    out = out or Path("results") / f"identify-{Path(csv).stem}"
+    folders.prepare(out)  # refused before the fit, not after
     result = fitting.fit_psd(measured, speed, car, band, names, fitting.ARM_POSITION if arm is None else arm,
                              fitting.N_CO if n_co is None else n_co, 2.5 if p is None else p, confidence)
-    out = out or Path("results") / f"identify-{Path(csv).stem}"
     files = report.write_psd_results(result, out)
     return Identification(report.psd_summary(result), out, files, report.psd_scenario(result) if scenario else None)
 

@@ -10,7 +10,8 @@ from pathlib import Path
 import pandas as pd
 from matplotlib.figure import Figure
 
-from orchestrator.errors import ConfigError
+from orchestrator.errors import ConfigError, EnvironmentFault
+from orchestrator.files import replaced_whole
 
 __all__ = ["plot_acc_dtl", "fig92"]
 
@@ -52,15 +53,13 @@ def fig92(folders: list[Path], out: Path) -> Path:
         plot_acc_dtl(ax, table, curves)
         ax.set_title(name if len(curves) else f"{name} (no curves.csv: systems only)", fontsize=10)
     out = Path(out)
-    partial = out.with_name(f".{out.name}.partial-{os.getpid()}.png")
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(partial, dpi=120)
-        os.replace(partial, out)
     except OSError as exc:
-        raise ConfigError(f"--out {out}: cannot be written ({exc.strerror or exc})") from None
-    finally:
-        partial.unlink(missing_ok=True)
+        raise EnvironmentFault.writing(out, exc) from exc
+    with replaced_whole(out, "wb") as f:
+        os.fchmod(f.fileno(), 0o644)  # a chart for anyone to read, not mkstemp's private file
+        fig.savefig(f, format="png", dpi=120)
     return out
 
 

@@ -7,10 +7,8 @@ sweep), with sweeps curves.csv and acc_dtl.png (every system as a point and
 every curve), and, if asked, timeseries.csv. Each sweep's files and section come from its
 kind (orchestrator.study.kinds); the systems' plots from orchestrator.study.system_plots.
 
-Everything is written into a hidden sibling folder holding an INCOMPLETE
-marker and renamed into place only once complete, so an interrupted run never
-leaves a result that looks finished; `clear_previous` removes the outputs of
-an earlier run before a new one starts.
+The folder is written whole or not at all, beside the previous result, which
+it replaces only once complete (orchestrator.report.folders).
 """
 
 from __future__ import annotations
@@ -34,24 +32,16 @@ from orchestrator.study.results import StudyResult
 from orchestrator.study.spec import CRITERIA, UNITS
 from orchestrator.study.system_plots import damper_plots, plot_psd
 
-__all__ = ["clear_previous", "write", "metrics_table", "RESULT_FILES"]
-
-#: Files that identify a folder as results of an earlier run (safe to replace).
-RESULT_FILES = ("metrics.csv", "report.md")
+__all__ = ["write", "metrics_table"]
 
 
 NAMES = {"ACC": "weighted rms body acceleration", "DTL": "rms dynamic tyre load",
          "SWS": "rms suspension working space"}
 
 
-def clear_previous(out: Path) -> None:
-    """Remove an earlier run's results so none outlive a failed new run (folders.clear_previous)."""
-    folders.clear_previous(out, RESULT_FILES)
-
-
 def write(result: StudyResult, out: Path) -> list[str]:
     """Write all outputs to `out` (replaced whole, folders.write_folder); returns the file names."""
-    return folders.write_folder(out, lambda folder: _write_all(result, folder), RESULT_FILES)
+    return folders.write_folder(out, lambda folder: _write_all(result, folder))
 
 
 def _write_all(result: StudyResult, folder: Path) -> list[str]:
