@@ -334,6 +334,6 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         if args.debug:
             raise
-        print("error: interrupted; no results written (an earlier result is kept)", file=sys.stderr)
+        print("error: interrupted; nothing written, any earlier result kept", file=sys.stderr)
         return 130
     return 0

@@ -69,7 +69,8 @@ def in_process(capsys, *args) -> tuple[int, str]:
                                       ("mine", "is not a results folder of this tool"),
                                       ("legacy", "is not a results folder of this tool"),
                                       ("extra", "holds notes.txt, which this tool did not write"),
-                                      ("file.txt", "is a file, not a results folder")])
+                                      ("file.txt", "is a file, not a results folder"),
+                                      ("file.txt/out", "file.txt is a file, not a folder")])
 def test_an_out_that_is_not_this_tools_results_is_refused_and_untouched(tmp_path, out, why):
     work = tmp_path / "work"
     work.mkdir()

@@ -91,7 +91,9 @@ def _alive(pid: int) -> bool:
 def _clean_after_killed_runs(out: Path) -> None:
     """Remove the hidden partial folders of runs that were killed, and put back a previous
     result moved aside by a run killed in the middle of its swap."""
-    for sibling in out.parent.glob(f".{out.name}.*-*"):
+    for sibling in out.parent.iterdir():  # not glob: a name may hold [ or *
+        if not sibling.name.startswith(f".{out.name}."):
+            continue
         kind, _, pid = sibling.name[len(out.name) + 2:].rpartition("-")
         if kind not in ("partial", "previous") or not pid.isdigit() or _alive(int(pid)) or not sibling.is_dir():
             continue
@@ -112,6 +114,8 @@ def prepare(out: Path) -> None:
     try:
         if out.exists() or out.is_symlink():
             _check_replaceable(out, shown)
+        if out.parent.is_file():
+            raise ConfigError(f"--out {shown}: {shown.parent} is a file, not a folder; choose another --out")
         out.parent.mkdir(parents=True, exist_ok=True)
         _clean_after_killed_runs(out)
         probe = _partial(out)  # the folder this run will write, made and removed: the parent takes writes
