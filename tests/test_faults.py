@@ -68,6 +68,7 @@ def in_process(capsys, *args) -> tuple[int, str]:
                                       ("/", "is the current folder"),
                                       ("mine", "is not a results folder of this tool"),
                                       ("legacy", "is not a results folder of this tool"),
+                                      ("forged", "is not a results folder of this tool"),
                                       ("extra", "holds notes.txt, which this tool did not write"),
                                       ("file.txt", "is a file, not a results folder"),
                                       ("file.txt/out", "file.txt is a file, not a folder")])
@@ -79,6 +80,8 @@ def test_an_out_that_is_not_this_tools_results_is_refused_and_untouched(tmp_path
     (work / "mine" / "data.csv").write_text("a user's data\n")
     (work / "legacy").mkdir()  # looks like results, but no marker: not known to be the tool's
     (work / "legacy" / "report.md").write_text("# results of some other tool\n")
+    (work / "forged").mkdir()  # a marker that is not this tool's JSON
+    (work / "forged" / folders.MARKER).write_text("[1, 2]\n")
     earlier_result(work / "extra")
     (work / "extra" / "notes.txt").write_text("the user's notes, added later\n")
     (work / "file.txt").write_text("a file\n")

@@ -41,9 +41,11 @@ def _listed_files(out: Path) -> list[str] | None:
         content = json.loads(marker.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, ValueError):
         return None
-    files = content.get("files") if isinstance(content, dict) else None
-    if content.get("tool") != _TOOL or not isinstance(files, list) \
-            or not all(isinstance(f, str) and f and "/" not in f and f not in (".", "..") for f in files):
+    if not isinstance(content, dict) or content.get("tool") != _TOOL:
+        return None
+    files = content.get("files")
+    if not isinstance(files, list) or not all(isinstance(f, str) and f and "/" not in f and f not in (".", "..")
+                                              for f in files):
         return None
     return files
 
