@@ -226,7 +226,7 @@ def _run_ssp(args) -> None:
     print(f"wrote {out}", file=sys.stderr)
 
 
-def _run(args) -> None:
+def _run(args) -> int:
     if args.jobs < 1:
         raise ConfigError(f"--jobs {args.jobs}: a number of worker processes >= 1 is required")
     scheduler = _scheduler(args.scheduler)
@@ -248,6 +248,10 @@ def _run(args) -> None:
     files = document.write(result, out)
     if say:
         say(f"wrote {out}/: {', '.join(files)}")
+    if executor.failed:  # written, but not a complete result (a rerun retries the points not failed by the input)
+        print(f"error: {executor.failed} sweep points failed (see {out}/report.md)", file=sys.stderr)
+        return 1
+    return 0
 
 
 def _scheduler(address: str | None) -> str | None:
@@ -312,9 +316,9 @@ def _design_law(args, request) -> None:
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     try:
-        {"run": _run, "design": _design, "design-half-car": _design_half_car, "export-ssp": _export_ssp,
-         "run-ssp": _run_ssp,
-         "fig92": _fig92, "identify-road": _identify_road}[args.command](args)
+        status = {"run": _run, "design": _design, "design-half-car": _design_half_car, "export-ssp": _export_ssp,
+                  "run-ssp": _run_ssp,
+                  "fig92": _fig92, "identify-road": _identify_road}[args.command](args)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -324,4 +328,4 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("error: interrupted; no results written", file=sys.stderr)
         return 130
-    return 0
+    return status or 0

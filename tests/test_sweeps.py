@@ -22,7 +22,7 @@ from orchestrator.analysis import linear, road_spectra
 from orchestrator.study import claims
 from orchestrator.study import load as loader
 from orchestrator.study.execute import Executor, Options
-from orchestrator.study.execute import digest
+from orchestrator.study.execute import digest, point_key
 from orchestrator.study.kinds import design_spec
 from orchestrator.study.kinds import design_sweep
 from orchestrator.study.run import run as run_study
@@ -164,12 +164,14 @@ def test_store_resumes_and_failed_points_are_recorded(tmp_path, monkeypatch):
     assert first.ran == 6 and first.from_store == 0 and len(first.usable) == 5
     assert first.points["evaluated"].eq("co-simulated").sum() == 5
 
-    monkeypatch.setattr(design_sweep, "evaluate_point", lambda *a: pytest.fail("a stored point ran again"))
+    # a resume runs the failed point again (a fault, not a mistake in the input), and no other
+    failing = first.points[first.points["status"] == "failed"]["key"].iloc[0]
+    monkeypatch.setattr(design_sweep, "evaluate_point", lambda spec, point, scenario: real(spec, point, scenario)
+                        if point_key(point) == failing else pytest.fail("a stored point ran again"))
     again = design_sweep.run(spec, sc, stored)
-    assert again.ran == 0 and again.from_store == 6
-    pd.testing.assert_frame_equal(first.points, again.points)
+    assert again.ran == 1 and again.from_store == 5 and (again.points["status"] == "done").all()
     lines = (tmp_path / "store" / "grid.jsonl").read_text().splitlines()
-    assert json.loads(lines[0])["digest"] == digest(design_sweep.described(spec, sc)) and len(lines) == 7
+    assert json.loads(lines[0])["digest"] == digest(design_sweep.described(spec, sc)) and len(lines) == 8
 
     # other settings: the store starts afresh
     changed = loader.load(write(tmp_path, SWITCHABLE_GRID.format(ratios="[1.0, 0.5, 0.2]"), duration=40.96))

@@ -18,6 +18,7 @@ variables in it.
 
 from __future__ import annotations
 
+import os
 import shutil
 import tempfile
 from collections.abc import Callable
@@ -234,7 +235,7 @@ def simulate(system: System, stop_time: float, step: float, record: list[str], s
     lib = native.core() if engine != "python" else None
     if engine == "native" and lib is None:
         raise ConfigError("engine = 'native': the native core could not be built (see the notice above)")
-    workdir = Path(tempfile.mkdtemp(prefix="cosim-"))
+    workdir = Path(tempfile.mkdtemp(prefix=f"cosim-{os.getpid()}-"))  # the PID: a killed run's are removed later
     instances: dict[str, FmuInstance] = {}
     try:
         unpacked: dict[Path, str] = {}

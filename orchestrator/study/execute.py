@@ -19,7 +19,19 @@ line holds a digest of everything a point's value depends on except the point it
 canonical JSON). A run whose digest matches takes every stored point as it is and runs
 only the others; a different digest (or ``Options.restart``) starts the file afresh. The
 store (``results/.sweeps/<out name>/`` from the CLI) lives beside the results folder, so
-replacing that folder never loses a point.
+replacing that folder never loses a point. A failed record says whether the input decided the
+failure (``error_kind`` "user": a ConfigError or NoSolutionError, the same on every run) or not
+("fault": anything else, a dead worker included); a resume runs the "fault" ones again (and
+those of older stores, which have no ``error_kind``).
+
+Faults of the workers
+---------------------
+Local workers die with the process that started them, however it dies (Linux: the kernel's
+parent-death signal; elsewhere a thread watching the parent). A point whose worker died is
+run again on a fresh pool, up to ``RETRIES`` times, then recorded as failed with the
+signal named; the other points the broken pool held are run again without being charged.
+Temporary folders named ``cosim-<pid>-*`` whose process is gone are removed when an
+Executor starts workers (a killed run cannot remove its own).
 
 Where tasks run: ``jobs`` local worker processes (1: this process), or the Dask scheduler
 ``Options.scheduler`` names (dask.distributed: its workers must import this package and
@@ -32,18 +44,26 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
+import signal
+import sys
+import tempfile
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Protocol
 
-from orchestrator.errors import ConfigError
+from orchestrator.errors import ConfigError, NoSolutionError, SimulationError
 
 __all__ = ["Options", "Progress", "Executor", "Task", "PointStore", "point_key", "sha256", "digest", "STORE_VERSION"]
 
 #: Bumped whenever stored records would no longer mean what they did (2: unstable exact points
 #: are infeasible, no longer stored with criteria).
 STORE_VERSION = 2
+
+#: How many more times a point whose worker process died is run on a fresh pool.
+RETRIES = 2
 
 
 class Progress(Protocol):
@@ -89,6 +109,7 @@ class PointStore:
 
     def __init__(self, path: Path | None, digest: str, restart: bool = False):
         self.path, self.digest, self.records = path, digest, {}
+        self.added: set[str] = set()  # the keys recorded since it was opened (run now, failed ones again included)
         self.note = ""
         self._file = None
         if path is None:
@@ -132,6 +153,7 @@ class PointStore:
     def add(self, records: list[dict]) -> None:
         for record in records:
             self.records[record["key"]] = record
+            self.added.add(record["key"])
         if self._file is not None:
             self._file.write("".join(json.dumps(r) + "\n" for r in records))
             self._file.flush()
@@ -158,7 +180,13 @@ def _call(function, args) -> dict:
         result = function(*args)
         return {"status": "done", "result": result, "seconds": time.perf_counter() - start}
     except Exception as exc:  # noqa: BLE001 - any failure of a point is recorded, not raised
-        return {"status": "failed", "error": _failure(exc), "seconds": time.perf_counter() - start}
+        return {"status": "failed", "error": _failure(exc), "seconds": time.perf_counter() - start,
+                "error_kind": "user" if isinstance(exc, (ConfigError, NoSolutionError)) else "fault"}
+
+
+def _runs_again(record: dict) -> bool:
+    """Whether a stored record is run again on resume: a failure not decided by the input."""
+    return record["status"] == "failed" and record.get("error_kind") != "user"
 
 
 def _failure(exc: BaseException) -> str:
@@ -176,11 +204,15 @@ def _call_or_raise(function, args):
 class Executor:
     """Runs a study's tasks where its Options say (see the module doc). Its local worker
     processes are started on first use and kept for every later task until `close` (a
-    `with` block closes them); a pool broken by a dead worker is replaced."""
+    `with` block closes them); a pool broken by a dead worker is replaced. `failed` counts
+    the sweep points whose record is a failure (stored ones included), for the exit status."""
 
     def __init__(self, options: Options | None = None):
         self.options = options or Options()
+        self.failed = 0
         self._workers = None
+        self._marks = None  # the folder where each worker notes the task it runs (see _dead_workers)
+        remove_leftovers()  # of runs killed before they could
 
     def __enter__(self) -> "Executor":
         return self
@@ -193,6 +225,7 @@ class Executor:
         if self._workers is not None:
             self._workers.shutdown(wait=True, cancel_futures=True)
             self._workers = None
+            shutil.rmtree(self._marks, ignore_errors=True)
 
     @property
     def in_process(self) -> bool:
@@ -240,15 +273,14 @@ class Executor:
     def run(self, name: str, tasks: list[Task], store: PointStore) -> dict[str, dict]:
         """Run the tasks not already in the store, appending each record as it completes;
         returns every task's record by key."""
-        pending = [t for t in tasks if t.key not in store.records]
+        pending = [t for t in tasks if t.key not in store.records or _runs_again(store.records[t.key])]
         from_store = len(tasks) - len(pending)
         if from_store:
             self.say(f"sweep {name}: {from_store} of {len(tasks)} points from {store.path}")
         progress = self.options.progress
         count = from_store
         if progress:
-            progress.start(name, len(tasks), from_store,
-                           sum(store.records[t.key]["status"] == "failed" for t in tasks if t.key in store.records))
+            progress.start(name, len(tasks), from_store, 0)  # the failures kept are user errors, counted below
 
         def finished(task: Task, record: dict) -> bool:
             nonlocal count
@@ -266,7 +298,9 @@ class Executor:
         finally:
             if progress:
                 progress.finish()
-        return {t.key: store.records[t.key] for t in tasks}
+        records = {t.key: store.records[t.key] for t in tasks}
+        self.failed += sum(r["status"] == "failed" for r in records.values())
+        return records
 
     def _dispatch(self, tasks: list[Task], finished: Callable, raw: bool) -> None:
         """Run the tasks here, on the pool or on Dask, calling finished(task, record) as each
@@ -282,48 +316,159 @@ class Executor:
                 if not finished(task, call(task)):
                     return
         else:
-            from concurrent.futures import ProcessPoolExecutor
+            self._on_workers(tasks, finished, raw)
 
+    def _on_workers(self, tasks: list[Task], finished: Callable, raw: bool) -> None:
+        """Run the tasks on the local pool. When a worker dies the pool breaks for every task it
+        held: those are run again on a fresh pool, and the one the dead worker was running is
+        charged a death; past RETRIES deaths it is finished as failed."""
+        deaths: dict[str, int] = {}
+        while tasks:
             if self._workers is None:
-                self._workers = ProcessPoolExecutor(max_workers=self.options.jobs)
+                self._start_workers()
             try:
-                broken = _on_pool(tasks, self._workers, finished, raw)
+                broken, stopped = _on_pool(tasks, self._workers, finished, raw, self._marks)
             except BaseException:
                 self.close()  # a failed or interrupted run leaves no task queued
                 raise
-            if broken:  # a worker died: the pool takes no more tasks
-                self.close()
+            if not broken:
+                return
+            causes = self._dead_workers()  # after close the pool's processes are all reaped
+            if stopped:
+                return
+            blamed = set(causes) if causes else {t.key for t in broken}  # who died running what; unknown: all
+            tasks = []
+            for task in broken:
+                deaths[task.key] = deaths.get(task.key, 0) + (task.key in blamed)
+                if deaths[task.key] <= RETRIES:
+                    tasks.append(task)
+                elif not finished(task, _died(causes.get(task.key, "worker process died"), task, raw)):
+                    return
+            if tasks:
+                self.say(f"a worker process died ({'; '.join(sorted(set(causes.values()))) or 'died'}): "
+                         f"running {len(tasks)} tasks again on fresh workers")
+
+    def _start_workers(self) -> None:
+        from concurrent.futures import ProcessPoolExecutor
+
+        self._marks = tempfile.mkdtemp(prefix=f"cosim-{os.getpid()}-workers-")
+        self._workers = ProcessPoolExecutor(max_workers=self.options.jobs, initializer=_worker_start,
+                                            initargs=(os.getpid(),))
+
+    def _dead_workers(self) -> dict[str, str]:
+        """Close the broken pool; the key of the task each worker that died was running, with how it died."""
+        # CPython's private pid -> Process map: the only place the pool keeps its workers' exit codes
+        # (without it no death is blamed on one task, so every task the pool held is charged)
+        processes = dict(getattr(self._workers, "_processes", None) or {})
+        running = {int(mark.name): mark.read_text() for mark in Path(self._marks).iterdir()}
+        self.close()
+        causes = {}
+        for pid, process in processes.items():
+            code = process.exitcode
+            if code not in (None, 0, -signal.SIGTERM) and pid in running:  # the pool terminates the others itself
+                causes[running[pid]] = _death(code)
+        remove_leftovers()  # the dead worker's temporary folders
+        return causes
+
+
+def _death(code: int) -> str:
+    if code < 0:
+        try:
+            return f"worker process killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"worker process killed by signal {-code}"
+    return f"worker process exited with status {code}"
+
+
+def _died(cause: str, task: Task, raw: bool):
+    """The record of a task whose worker died on every try."""
+    if raw:
+        return False, SimulationError(f"{task.label}: {cause} (tried {RETRIES + 1} times)")
+    return {"status": "failed", "error": f"{cause} (tried {RETRIES + 1} times)", "seconds": 0.0,
+            "error_kind": "fault"}
+
+
+def _worker_start(parent: int) -> None:
+    """A pool worker's initializer: the worker dies with its parent, however the parent dies."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    if os.getppid() != parent:  # the parent died before the signal was asked for
+        _die()
+
+    def watch():  # where there is no parent-death signal; harmless where there is
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        _die()
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+
+
+def _die() -> None:
+    """End this worker at once, as its parent ended (no cleanup that could block)."""
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
+def remove_leftovers() -> None:
+    """Remove the temporary folders (``cosim-<pid>-*``) of processes that no longer exist."""
+    for folder in Path(tempfile.gettempdir()).glob("cosim-*-*"):
+        pid = folder.name.split("-")[1]
+        if pid.isdigit() and not _alive(int(pid)):
+            shutil.rmtree(folder, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's
+        return True
+    try:  # a zombie (dead, not yet reaped) holds its PID but no folder
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return True
 
 
 def _submitted(task: Task, raw: bool) -> tuple:
     return (task.function, *task.args) if raw else (_call, task.function, task.args)
 
 
-def _on_pool(tasks: list[Task], workers, finished, raw: bool) -> bool:
-    """Run the tasks on the pool `workers`; returns whether a worker died (the pool is broken)."""
+def _marked(marks: str, key: str, function, *args):
+    """Run a task on a pool worker, first noting its key under the worker's PID (who died running what)."""
+    Path(marks, str(os.getpid())).write_text(key)
+    return function(*args)
+
+
+def _on_pool(tasks: list[Task], workers, finished, raw: bool, marks: str) -> tuple[list[Task], bool]:
+    """Run the tasks on the pool `workers`; returns the tasks a dead worker broke the pool for
+    (not finished), and whether `finished` stopped the run."""
     from concurrent.futures import as_completed
     from concurrent.futures.process import BrokenProcessPool
 
-    futures = {workers.submit(*_submitted(t, raw)): t for t in tasks}
-    seen, broken = set(), False
+    futures = {workers.submit(_marked, marks, t.key, *_submitted(t, raw)): t for t in tasks}
+    seen, broken = set(), []
     for future in as_completed(futures):
         seen.add(future)
         try:
             record = future.result()
-        except BrokenProcessPool as exc:
-            if raw:
-                raise
-            broken = True
-            record = {"status": "failed", "error": f"worker process died: {exc}", "seconds": 0.0}
+        except BrokenProcessPool:
+            broken.append(futures[future])
+            continue
         if not finished(futures[future], record):
             for other in futures:
                 other.cancel()
             # the tasks already started run to their end, so the first failure in task order is known
             for other in futures:
                 if not other.cancelled() and other not in seen:
-                    finished(futures[other], other.result())
-            return broken
-    return broken
+                    try:
+                        finished(futures[other], other.result())
+                    except BrokenProcessPool:
+                        broken.append(futures[other])
+            return broken, True
+    return broken, False
 
 
 def _on_dask(tasks: list[Task], address: str, finished, raw: bool) -> None:

@@ -74,7 +74,6 @@ def run(spec: DesignSweepSpec, scenario, executor: Executor) -> DesignSweepResul
     """Run a grid, list or contour sweep (see the module doc) and check its claims."""
     store = executor.store(spec.name, described(spec, scenario))
     try:
-        before = len(store.records)
         if spec.kind == "contour":
             frame, lines = _run_contour(spec, scenario, store, executor)
         else:
@@ -82,7 +81,7 @@ def run(spec: DesignSweepSpec, scenario, executor: Executor) -> DesignSweepResul
     finally:
         store.close()
     keys = set(frame["key"]) | (set(lines["key"]) if lines is not None else set())
-    ran = len(store.records) - before
+    ran = len(store.added)
     result = DesignSweepResult(spec=spec, points=frame, lines=lines, store=str(store.path or ""),
                                from_store=len(keys) - ran, ran=ran, notes=[store.note] if store.note else [])
     result.findings = [design_checks.check(claim, result, scenario) for claim in spec.claims]
