@@ -232,7 +232,7 @@ def _run_ssp(args) -> None:
     print(f"wrote {out}", file=sys.stderr)
 
 
-def _run(args) -> None:
+def _run(args) -> int:
     if args.jobs < 1:
         raise ConfigError(f"--jobs {args.jobs}: a number of worker processes >= 1 is required")
     scheduler = _scheduler(args.scheduler)
@@ -255,6 +255,10 @@ def _run(args) -> None:
     files = document.write(result, out)
     if say:
         say(f"wrote {out}/: {', '.join(files)}")
+    if executor.failed:  # written, but not a complete result (a rerun retries the points not failed by the input)
+        print(f"error: {executor.failed} sweep points failed (see {out}/report.md)", file=sys.stderr)
+        return 1
+    return 0
 
 
 def _scheduler(address: str | None) -> str | None:
@@ -323,9 +327,9 @@ EXIT_STATUS = {ConfigError: 2, SimulationError: 1, NoSolutionError: 1, Environme
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     try:
-        {"run": _run, "design": _design, "design-half-car": _design_half_car, "export-ssp": _export_ssp,
-         "run-ssp": _run_ssp,
-         "fig92": _fig92, "identify-road": _identify_road}[args.command](args)
+        status = {"run": _run, "design": _design, "design-half-car": _design_half_car, "export-ssp": _export_ssp,
+                  "run-ssp": _run_ssp,
+                  "fig92": _fig92, "identify-road": _identify_road}[args.command](args)
     except tuple(EXIT_STATUS) as exc:
         if args.debug:
             raise
@@ -336,4 +340,4 @@ def main(argv=None) -> int:
             raise
         print("error: interrupted; nothing written, any earlier result kept", file=sys.stderr)
         return 130
-    return 0
+    return status or 0
