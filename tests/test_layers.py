@@ -162,6 +162,10 @@ def is_private(name: str) -> bool:
     return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
 
 
+#: names that begin with '_' and are public all the same (documented in the standard library)
+PUBLIC = {"os._exit"}  # how a forked child ends without running its parent's cleanup
+
+
 def private_uses(path: Path) -> list[str]:
     """Every `from m import _x`, `import m._x` and `m._x` in a file, m an imported name."""
     tree = ast.parse(path.read_text(encoding="utf-8"))
@@ -181,7 +185,7 @@ def private_uses(path: Path) -> list[str]:
             owner = node.value
             while isinstance(owner, ast.Attribute):
                 owner = owner.value
-            if isinstance(owner, ast.Name) and owner.id in imported:
+            if isinstance(owner, ast.Name) and owner.id in imported and ast.unparse(node) not in PUBLIC:
                 found.append(f"{where}:{node.lineno}: {ast.unparse(node)}")
     return found
 

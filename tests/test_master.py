@@ -35,7 +35,8 @@ def active_loop() -> System:
          Connection("car.suspension_deflection", "ctrl.suspension_deflection"),
          Connection("car.wheel_velocity", "ctrl.wheel_velocity"),
          Connection("car.body_velocity", "ctrl.body_velocity"),
-         Connection("ctrl.force_demand", "car.force_demand")])
+         Connection("ctrl.force_demand", "car.force_demand")],
+        unconnected=frozenset({"ctrl.body_road_displacement", "ctrl.road_height"}))  # not used by this controller
 
 
 RECORD = ["car.body_displacement", "car.suspension_deflection", "car.wheel_velocity", "car.body_velocity",

@@ -61,7 +61,8 @@ def test_integer_and_boolean_connections_between_counters(built):
     unless a.odd pauses it: b.count at point k is the sum of the even j < k."""
     counter = built["Counter"]
     system = System([Component("a", counter), Component("b", counter)],
-                    [Connection("a.count", "b.increment"), Connection("a.odd", "b.pause")])
+                    [Connection("a.count", "b.increment"), Connection("a.odd", "b.pause")],
+                    unconnected=frozenset({"a.increment", "a.pause", "a.tag", "b.tag"}))
     frame = both_engines(system, 1.0, 0.01, ["a.count", "a.odd", "a.half", "b.count"])
     k = np.arange(101)
     assert {name: str(dtype) for name, dtype in frame.dtypes.items()} == {
@@ -87,6 +88,7 @@ def test_an_enumeration_output_feeds_an_integer_input_of_another_exporter(built)
     system = adaptive_or_switching(fmu_path("Adaptive"), {})
     system.components.append(Component("n", built["Counter"]))
     system.connections.append(Connection("ctrl.setting", "n.increment"))
+    system.unconnected = frozenset({"n.pause", "n.tag"})
     frame = both_engines(system, 3.0, 1e-3, ["ctrl.setting", "n.count"])
     assert frame["ctrl.setting"].nunique() >= 2
     np.testing.assert_array_equal(frame["n.count"], np.r_[0, np.cumsum(frame["ctrl.setting"])[:-1]])
@@ -115,7 +117,10 @@ def test_a_failing_integer_read_is_reported_alike_by_both_engines(built, record,
     recorded or passed on, both engines name the call, the time and the status. The master then
     calls the FMU no more (freeing such an instance corrupted the interpreter's memory: a crash
     a few runs and a garbage collection later)."""
-    system = System([Component("n", built["Counter"], {"limit": 5}), Component("m", built["Counter"])], connections)
+    fed = {c.target for c in connections}
+    unconnected = frozenset(f"{c}.{i}" for c in "nm" for i in ("increment", "pause", "tag")) - fed
+    system = System([Component("n", built["Counter"], {"limit": 5}), Component("m", built["Counter"])], connections,
+                    unconnected)
     for _ in range(3):
         for engine in ENGINES:
             with pytest.raises(SimulationError) as info:

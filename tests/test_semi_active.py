@@ -49,7 +49,8 @@ def test_always_hard_ideal_semi_active_equals_the_passive_car():
                   [Connection("road.front_height", "passive.road_height"),
                    Connection("road.front_velocity", "passive.road_velocity"),
                    Connection("road.front_height", "semi.road_height"),
-                   Connection("road.front_velocity", "semi.road_velocity")])
+                   Connection("road.front_velocity", "semi.road_velocity")],
+                  unconnected=frozenset({"semi.damping_demand"}))  # left at its start value: always hard
     names = ["body_acceleration", "tyre_load", "suspension_deflection", "damper_force", "wheel_velocity"]
     frame = simulate(both, 5.0, 2e-3, [f"{c}.{n}" for c in ("passive", "semi") for n in names])
     for n in names:

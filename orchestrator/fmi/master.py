@@ -30,7 +30,7 @@ import pandas as pd
 from fmpy import extract
 
 from orchestrator.fmi import native
-from orchestrator.errors import ConfigError
+from orchestrator.errors import ConfigError, SimulationError
 from orchestrator.fmi.instance import FmuInstance
 from orchestrator.fmi.recording import Recording
 from orchestrator.fmi.system import System, model_description, split_name
@@ -256,7 +256,11 @@ def simulate(system: System, stop_time: float, step: float, record: list[str], s
             inst.call("fmi2ExitInitializationMode", inst.slave.exitInitializationMode)
         run = _Run(instances, plan, _readers(instances, recording), recording, n_steps, mode, input_derivatives,
                    progress or (lambda done, total: None))
-        return recording.frame(run.native(lib) if lib is not None else run.python())
+        data = run.native(lib) if lib is not None else run.python()
+        if np.isnan(data).all(axis=1).any():  # a row no engine wrote (empty_data fills them with NaN)
+            raise SimulationError(f"engine '{'native' if lib is not None else 'python'}' returned no data for "
+                                  f"{int(np.isnan(data).all(axis=1).sum())} of {len(data)} recorded points")
+        return recording.frame(data)
     finally:
         # after fmi2Fatal no instance of that FMU may be called, not even freed (pythonfmu's
         # FMUs corrupt the interpreter's memory if they are): they are left as they are

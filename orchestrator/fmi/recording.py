@@ -65,7 +65,7 @@ class Recording:
 
     def empty_data(self, n_steps: int) -> np.ndarray:
         """The array both engines fill: a row per recorded point of a run of n_steps steps."""
-        return np.empty((n_steps + 1 - self.first, len(self.names)))
+        return np.full((n_steps + 1 - self.first, len(self.names)), np.nan)  # a row left NaN was not written
 
     def frame(self, data: np.ndarray) -> pd.DataFrame:
         """The filled array as a DataFrame: `time`, then each column with its type's dtype."""

@@ -20,6 +20,7 @@ from fmpy import read_model_description
 from fmpy.model_description import ValidationError
 
 from orchestrator.errors import ConfigError
+from orchestrator.fmi.loadable import check_loadable
 from orchestrator.fmi.value_kinds import KIND, PASSED_TYPES
 
 
@@ -49,13 +50,19 @@ class Connection:
 
 @lru_cache(maxsize=None)
 def model_description(fmu: Path):
-    """The parsed modelDescription.xml of an FMU (read once per file)."""
+    """The parsed modelDescription.xml of an FMU (read once per file), once its
+    binary is known to load: every use of an FMU starts here."""
     if not Path(fmu).exists():
         raise ConfigError(f"FMU '{fmu}' does not exist (run `make fmus`?)")
     try:
-        return read_model_description(str(fmu))
+        md = read_model_description(str(fmu))
     except ValidationError as exc:  # another exporter's FMU may break the standard's rules
         raise ConfigError(f"FMU '{fmu}': invalid modelDescription.xml: {'; '.join(exc.problems)}") from None
+    except Exception as exc:  # a truncated zip, malformed XML, a missing entry: the file is damaged
+        raise ConfigError(f"FMU '{fmu}' is damaged: {type(exc).__name__}: {' '.join(str(exc).split())}") from None
+    if md.coSimulation is not None:  # System.check refuses the others
+        check_loadable(fmu, md)
+    return md
 
 
 def connectable(source_type: str, target_type: str) -> bool:
@@ -121,6 +128,9 @@ def check_parameter(md, name: str, value) -> None:
 class System:
     components: list[Component]
     connections: list[Connection] = field(default_factory=list)
+    # inputs no connection feeds, left at their start values on purpose ("car.road_velocity");
+    # any other unfed input is refused: it would run silently with a wrong value
+    unconnected: frozenset[str] = frozenset()
 
     def component(self, name: str) -> Component:
         for c in self.components:
@@ -183,3 +193,19 @@ class System:
             if conn.target in fed:
                 raise ConfigError(f"input '{conn.target}' is fed twice, by {fed[conn.target]} and {conn.source}")
             fed[conn.target] = conn.source
+        self._check_unconnected(fed)
+
+    def _check_unconnected(self, fed: dict) -> None:
+        """Refuse an unfed input not listed in `unconnected`, and a listed name that is not an unfed input."""
+        for name in sorted(self.unconnected):
+            var = self.variable(name)
+            if var.causality != "input":
+                raise ConfigError(f"'{name}' is listed as unconnected but is not an input (causality {var.causality})")
+            if name in fed:
+                raise ConfigError(f"'{name}' is listed as unconnected but {fed[name]} feeds it")
+        inputs = [f"{c.name}.{v.name}" for c in self.components for v in model_description(c.fmu).modelVariables
+                  if v.causality == "input"]
+        missing = [name for name in inputs if name not in fed and name not in self.unconnected]
+        if missing:
+            raise ConfigError(f"inputs fed by no connection: {', '.join(missing)}; connect each, or list it in "
+                              f"unconnected to leave it at its start value on purpose")

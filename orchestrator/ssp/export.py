@@ -19,8 +19,8 @@ from orchestrator.errors import ConfigError
 from orchestrator.files import replaced_whole
 from orchestrator.fmi.master import MODES
 from orchestrator.fmi.system import Component, System, check_parameter, did_you_mean, model_description, split_name
-from orchestrator.ssp.schema import (EXPERIMENT_ANNOTATION, FMU_TYPE, NS, OURS, SSC, SSD, SSD_NAME, SSV, Experiment,
-                                     validate)
+from orchestrator.ssp.schema import (EXPERIMENT_ANNOTATION, FMU_TYPE, NS, OURS, SSC, SSD, SSD_NAME, SSV,
+                                     UNCONNECTED_ANNOTATION, Experiment, validate)
 from orchestrator.study.load import load
 
 __all__ = ["export_ssp", "export_scenario"]
@@ -116,6 +116,10 @@ def _ssd(system: System, name: str, fmus: dict[Path, str], ssv_files: dict[str, 
                         endElement=dst, endConnector=inp)
             if conn.transforms:
                 _sub(link, "ssc", "LinearTransformation", factor=repr(conn.factor), offset=repr(conn.offset))
+    if system.unconnected:
+        annotation = _sub(_sub(top, "ssd", "Annotations"), "ssc", "Annotation", type=UNCONNECTED_ANNOTATION)
+        for input_name in sorted(system.unconnected):
+            etree.SubElement(annotation, f"{{{OURS}}}Unconnected", {"input": input_name}, nsmap={"sc": OURS})
     if enumerations:
         listed = _sub(root, "ssd", "Enumerations")
         for type_name, declared in enumerations.items():

@@ -7,10 +7,12 @@ names that match no FMU parameter are refused as well (the standard ignores
 them), so a misspelt parameter cannot go unnoticed.
 
 An archive is unpacked once into a cache folder named by the hash of its
-bytes (``$XDG_CACHE_HOME/suspension-cosim/ssp/``, default ``~/.cache/...``): the
-FMU paths of the returned System stay valid for as long as anyone holds them,
-and a path always means the same content (fmpy's model descriptions are
-cached by path). Delete that folder to reclaim the space.
+bytes (``$XDG_CACHE_HOME/suspension-cosim/ssp/``, default ``~/.cache/...``),
+after bounds on its size (a zip bomb is refused); a folder found there is used
+again only if it still matches the archive byte for byte, and only the KEEP
+most recently used are kept. The FMU paths of the returned System stay valid
+until then, and a path always means the same content (fmpy's model
+descriptions are cached by path).
 """
 
 from __future__ import annotations
@@ -28,8 +30,8 @@ from lxml import etree
 from orchestrator.errors import ConfigError
 from orchestrator.fmi.master import MODES
 from orchestrator.fmi.system import Component, Connection, System, check_parameter, did_you_mean, model_description
-from orchestrator.ssp.schema import (EXPERIMENT_ANNOTATION, FMU_TYPE, NS, PREFIXES, SSC, SSD_NAME, Experiment,
-                                     validate)
+from orchestrator.ssp.schema import (EXPERIMENT_ANNOTATION, FMU_TYPE, NS, PREFIXES, SSC, SSD_NAME,
+                                     UNCONNECTED_ANNOTATION, Experiment, validate)
 
 __all__ = ["load_ssp", "default_experiment", "cache_dir"]
 
@@ -38,24 +40,66 @@ PARAMETER_SET_TYPE = "application/x-ssp-parameter-set"
 CONNECTOR_KINDS = ("input", "output", "parameter", "calculatedParameter")
 
 
+#: Bounds on what an archive may unpack to: an SSP holds a few FMUs and XML files,
+#: so anything far larger is a zip bomb, refused before it fills the disk.
+MAX_ENTRIES = 1000
+MAX_UNPACKED = 1 << 30      # bytes in all
+MAX_RATIO = 100             # unpacked / compressed size of an entry larger than RATIO_FROM
+RATIO_FROM = 1 << 20
+#: Unpacked archives kept in the cache; the least recently used beyond these are removed.
+KEEP = 16
+
+
 def cache_dir() -> Path:
-    """Where archives are unpacked: one folder per archive content."""
+    """Where archives are unpacked: one folder per archive content. Resolved, so that
+    paths inside it compare as the same through a symlink or a relative XDG_CACHE_HOME."""
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "suspension-cosim" / "ssp"
+    return (Path(base) / "suspension-cosim" / "ssp").resolve()
+
+
+def _file_entries(z: zipfile.ZipFile, archive: Path) -> list[zipfile.ZipInfo]:
+    """The archive's file entries, refused when too many, too large or not plain relative paths."""
+    entries = z.infolist()
+    if len(entries) > MAX_ENTRIES:
+        raise ConfigError(f"{archive}: {len(entries)} entries; an SSP may hold at most {MAX_ENTRIES}")
+    total = sum(e.file_size for e in entries)
+    if total > MAX_UNPACKED:
+        raise ConfigError(f"{archive}: unpacks to {total} bytes; an SSP may unpack to at most {MAX_UNPACKED}")
+    for e in entries:
+        parts = Path(e.filename).parts
+        if e.filename.startswith("/") or ".." in parts or "\\" in e.filename:
+            raise ConfigError(f"{archive}: entry '{e.filename}' is not a relative path inside the archive")
+        if e.file_size > RATIO_FROM and e.file_size > MAX_RATIO * max(e.compress_size, 1):
+            raise ConfigError(f"{archive}: entry '{e.filename}' unpacks {e.file_size // max(e.compress_size, 1)} "
+                              f"times its size; at most {MAX_RATIO} is allowed (a zip bomb?)")
+    return [e for e in entries if not e.is_dir()]
+
+
+def _same_content(z: zipfile.ZipFile, entries: list[zipfile.ZipInfo], folder: Path) -> bool:
+    """Whether the folder holds exactly the archive's files, byte for byte."""
+    present = {p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file()}
+    if present != {e.filename for e in entries}:
+        return False
+    return all(hashlib.sha256(z.read(e)).digest() == hashlib.sha256((folder / e.filename).read_bytes()).digest()
+               for e in entries)
 
 
 def _unpacked(archive: Path) -> Path:
-    """The archive's contents in the cache, unpacked once (atomically: a folder is complete or absent)."""
+    """The archive's contents in the cache, unpacked once (atomically: a folder is complete or
+    absent) and unpacked again when its folder no longer matches the archive."""
     with archive.open("rb") as f:
         digest = hashlib.file_digest(f, "sha256").hexdigest()[:32]
     target = cache_dir() / digest
-    if target.is_dir():
-        return target
     target.parent.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{digest}."))
     try:
         with zipfile.ZipFile(archive) as z:
-            z.extractall(work)  # zipfile drops absolute and '..' parts of member names
+            entries = _file_entries(z, archive)
+            if target.is_dir() and _same_content(z, entries, target):
+                os.utime(target)  # recently used: kept by _prune
+                return target
+            shutil.rmtree(target, ignore_errors=True)  # edited since it was unpacked
+            z.extractall(work)
         try:
             work.rename(target)
         except OSError:
@@ -65,7 +109,16 @@ def _unpacked(archive: Path) -> Path:
         raise ConfigError(f"{archive}: not an SSP archive (an SSP is a zip file): {exc}") from None
     finally:
         shutil.rmtree(work, ignore_errors=True)
+    _prune(target.parent)
     return target
+
+
+def _prune(cache: Path) -> None:
+    """Keep the KEEP most recently used unpacked archives."""
+    folders = sorted((p for p in cache.iterdir() if p.is_dir() and not p.name.startswith(".")),
+                     key=lambda p: p.stat().st_mtime, reverse=True)
+    for old in folders[KEEP:]:
+        shutil.rmtree(old, ignore_errors=True)
 
 
 class _Where:
@@ -316,7 +369,9 @@ def load_ssp(path) -> System:
     if not components:
         raise where.error(system_node, "has no components")
     connections = [_connection(c, declared, where) for c in system_node.findall("ssd:Connections/ssd:Connection", NS)]
-    system = System(components, connections)
+    unconnected = system_node.xpath(f"ssd:Annotations/ssc:Annotation[@type='{UNCONNECTED_ANNOTATION}']"
+                                    "/sc:Unconnected/@input", namespaces=NS)
+    system = System(components, connections, unconnected=frozenset(unconnected))
     try:
         system.check()
     except ConfigError as exc:

@@ -16,7 +16,7 @@ from pathlib import Path
 import fmpy
 from lxml import etree
 
-__all__ = ["SSD", "SSC", "SSV", "OURS", "NS", "PREFIXES", "SSD_NAME", "FMU_TYPE", "EXPERIMENT_ANNOTATION",
+__all__ = ["SSD", "SSC", "SSV", "OURS", "NS", "PREFIXES", "SSD_NAME", "FMU_TYPE", "EXPERIMENT_ANNOTATION", "UNCONNECTED_ANNOTATION",
            "SCHEMA_DIR", "Experiment", "validate"]
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -32,6 +32,8 @@ SSD_NAME = "SystemStructure.ssd"
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 #: The DefaultExperiment annotation that carries what SSP 1.0 has no attribute for.
 EXPERIMENT_ANNOTATION = "suspension-cosim.experiment"
+#: The System annotation listing the inputs left unconnected on purpose (System.unconnected).
+UNCONNECTED_ANNOTATION = "suspension-cosim.unconnected"
 SCHEMA_DIR = Path(fmpy.__file__).resolve().parent / "ssp" / "schema"
 
 

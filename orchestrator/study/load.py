@@ -66,7 +66,7 @@ SCHEMA = {
     "analysis": dict.fromkeys(("kind", "weighting", "band", "ci", "batches", "confidence", "signals")),
     "report": dict.fromkeys(("timeseries", "reference")),
     "systems": [{
-        "name": None, "vehicle": None, "controller": None, "wiring": None, "connections": None,
+        "name": None, "vehicle": None, "controller": None, "wiring": None, "connections": None, "unconnected": None,
         "parameters": PARAMETERS, "controller_parameters": PARAMETERS, "road": PARAMETERS,
         "thesis": dict.fromkeys(THESIS_KEYS),
     }],
@@ -293,7 +293,8 @@ def _system(ctx, raw, k, sim, fmu_dir, names, scenario_road) -> SystemSpec:
                       controller=controller, controller_fmu=controller_fmu,
                       controller_parameters=controller_parameters,
                       controller_values={**parameter_defaults(controller_fmu), **controller_parameters}
-                      if controller_fmu else {}, ends=ends)
+                      if controller_fmu else {}, ends=ends,
+                      unconnected=frozenset(read.strings(ctx, raw.get("unconnected", []), f"{path}.unconnected")))
     # Connections and recorded outputs are checked by the master's own rules.
     system = spec.build(sim.seeds[0])
     try:

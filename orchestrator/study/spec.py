@@ -131,6 +131,7 @@ class SystemSpec:
     controller_parameters: dict = field(default_factory=dict)
     controller_values: dict = field(default_factory=dict)  # FMU defaults updated with the above
     ends: tuple[str, ...] = ("",)          # the vehicle's ends whose criteria are reported (HALF_CAR_ENDS or "")
+    unconnected: frozenset[str] = frozenset()  # inputs left at their start values on purpose (System.unconnected)
 
     def at(self, end: str) -> "SystemSpec":
         """The system as reported at one of its ends: a half car's result at its
@@ -147,7 +148,7 @@ class SystemSpec:
                       Component("car", self.vehicle_fmu, dict(self.vehicle_parameters))]
         if self.controller_fmu is not None:
             components.append(Component("ctrl", self.controller_fmu, dict(self.controller_parameters)))
-        return System(components=components, connections=list(self.connections))
+        return System(components=components, connections=list(self.connections), unconnected=self.unconnected)
 
 
 @dataclass(frozen=True)

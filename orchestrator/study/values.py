@@ -104,6 +104,12 @@ def string(ctx, value, path, what="a string"):
     return value
 
 
+def strings(ctx, value, path, what="an array of strings"):
+    if not isinstance(value, list) or not all(isinstance(s, str) for s in value):
+        raise ctx.error(path, value, f"{what} is required")
+    return value
+
+
 def positive(ctx, value, path, what):
     """A number > 0; `what` says what it is, e.g. "a working space in m"."""
     x = number(ctx, value, path, f"{what} > 0")

@@ -2,7 +2,10 @@
 the system's C compiler on first use and cached per source version.
 
 `core()` returns the loaded library, or None (with a one-line notice on
-stderr, once) when it cannot be built; the master then runs in Python.
+stderr, once) when it cannot be built; the master then runs in Python. The
+cache folder is kept private (0700, refused unless owned by this user) and a
+library is loaded only if its sha256 is the one recorded when it was compiled:
+anything else found at its path is compiled over.
 """
 
 from __future__ import annotations
@@ -10,6 +13,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
+import stat
 import subprocess
 import sys
 import tempfile
@@ -61,29 +65,52 @@ CALLS = {1 + k: name for k, name in enumerate(FUNCTIONS)}
 
 
 def _cache_dir() -> Path:
+    """The cache folder, private to this user: a library another user could write there is not loaded."""
     base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "suspension-cosim"
+    folder = Path(base) / "suspension-cosim"
+    folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+    found = folder.lstat()
+    if not stat.S_ISDIR(found.st_mode) or found.st_uid != os.getuid():
+        raise OSError(f"{folder} is not a folder of your own")
+    if stat.S_IMODE(found.st_mode) != 0o700:  # others may have written into it: its library is checked below
+        os.chmod(folder, 0o700)
+    return folder
+
+
+def _sha256(file: Path) -> str:
+    return hashlib.sha256(file.read_bytes()).hexdigest()
 
 
 def _build(target: Path) -> None:
+    """Compile the core into target, with the sha256 of what was compiled beside it (target + .sha256)."""
     import fmpy
     headers = Path(fmpy.__file__).resolve().parent / "c-code"
-    target.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=target.parent) as tmp:  # never leave a half-written library
         part = Path(tmp) / target.name
         subprocess.run(["gcc", "-O2", "-shared", "-fPIC", "-std=c99", "-Wall", "-Wextra", "-Werror",
                         "-fvisibility=hidden", f"-I{headers}", str(SOURCE), "-o", str(part)],
                        check=True, capture_output=True, text=True)
+        _digest_file(target).write_text(_sha256(part))
         os.replace(part, target)
+
+
+def _digest_file(target: Path) -> Path:
+    return target.with_name(target.name + ".sha256")
+
+
+def _is_ours(target: Path) -> bool:
+    """Whether target is the library _build compiled: a plain file whose sha256 is the one recorded."""
+    digest = _digest_file(target)
+    return (target.is_file() and not target.is_symlink() and digest.is_file()
+            and digest.read_text().strip() == _sha256(target))
 
 
 @lru_cache(maxsize=1)
 def core():
     """The loaded core library, or None when it cannot be built here."""
-    digest = hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:16]
-    target = _cache_dir() / f"cosim_core-{digest}.so"
     try:
-        if not target.exists():
+        target = _cache_dir() / f"cosim_core-{hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:16]}.so"
+        if not _is_ours(target):  # absent, half-written or planted: compiled over (os.replace)
             _build(target)
         lib = ctypes.CDLL(str(target))
     except (OSError, subprocess.CalledProcessError) as exc:
