@@ -88,7 +88,7 @@ class Recording:
                               f"of {self.step:g} s) needs about {needed / 2**30:.3g} GiB, more than the "
                               f"{free / 2**30:.3g} GiB of memory free here: record fewer variables, a shorter "
                               "interval or with a longer step")
-        return np.empty(shape)
+        return np.full(shape, np.nan)  # a row left NaN was not written
 
     def frame(self, data: np.ndarray) -> pd.DataFrame:
         """The filled array as a DataFrame: `time`, then each column with its type's dtype."""
