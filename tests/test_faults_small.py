@@ -2,21 +2,26 @@
 a scenario with a byte-order mark, the road FMU named as a vehicle or a controller,
 `design --into` a symlinked scenario, identify-road on binary garbage, on values whose
 squares overflow and on a constant signal, run-ssp asked for a record larger than the
-memory, fig92 on a metrics.csv holding NaN."""
+memory, fig92 on a metrics.csv holding NaN, a point store holding malformed records."""
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import os
 import stat
 import subprocess
 import sys
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from conftest import ROOT, fmu_path
 from orchestrator.errors import ConfigError
 from orchestrator.study import load as loader
+from orchestrator.study.execute import Executor, Options
+from orchestrator.study.kinds import registry
 
 MINIMAL = ROOT / "tests" / "scenarios" / "minimal.toml"
 CH4 = ROOT / "scenarios" / "ch4.toml"
@@ -120,3 +125,19 @@ def test_fig92_refuses_a_metrics_table_holding_nan(tmp_path):
     assert line.endswith("metrics.csv: line 3 (active), column DTL = nan: not a finite number; a chart needs "
                          "finite values")
     assert not (tmp_path / "fig.png").exists()
+
+
+def test_a_point_store_with_malformed_records_runs_their_points_again(tmp_path):
+    sc = loader.load(ROOT / "scenarios" / "ch5.toml")
+    spec = dataclasses.replace(next(s for s in sc.sweeps if s.name == "passive-d"), points=3)
+    first = registry.module(spec.kind).run(spec, sc, Executor(Options(store=tmp_path)))
+    store = tmp_path / f"{spec.name}.jsonl"
+    lines = store.read_text().splitlines()
+    broken = json.loads(lines[1])
+    broken["result"] = "not a table"
+    store.write_text("\n".join([lines[0], json.dumps(broken), *lines[2:], '{"key": "x"}', "[1, 2]", "{}", ""]))
+    said: list[str] = []
+    again = registry.module(spec.kind).run(spec, sc, Executor(Options(store=tmp_path, status=said.append)))
+    assert any("4 stored record(s) not readable as points were ignored" in line for line in said), said
+    assert any("2 of 3 points from" in line for line in said), said
+    pd.testing.assert_frame_equal(first.points, again.points)

@@ -104,6 +104,15 @@ def point_key(point: dict) -> str:
                        for k, v in sorted(point.items())}, sort_keys=True)
 
 
+def _well_formed(record) -> bool:
+    """Whether a stored line is a point's record: its key, and its result (done) or its error (failed)."""
+    if not isinstance(record, dict) or not isinstance(record.get("key"), str):
+        return False
+    if record.get("status") == "done":
+        return isinstance(record.get("result"), dict)
+    return record.get("status") == "failed" and isinstance(record.get("error"), str)
+
+
 class PointStore:
     """The append-only record of a sweep's finished points (see the module doc)."""
 
@@ -138,16 +147,22 @@ class PointStore:
             header = json.loads(lines[0]) if lines else {}
         except json.JSONDecodeError:
             header = {}
-        if header.get("digest") != self.digest:
+        if not isinstance(header, dict) or header.get("digest") != self.digest:
             self.note = ("the stored points were made under other settings (system, simulation, FMUs or "
                          "code): starting afresh")
             return False
+        ignored = 0
         for line in lines[1:]:
             try:
                 record = json.loads(line)
+            except json.JSONDecodeError:
+                record = None
+            if _well_formed(record):
                 self.records[record["key"]] = record
-            except (json.JSONDecodeError, KeyError, TypeError):
-                continue
+            else:
+                ignored += 1
+        if ignored:
+            self.note = f"{ignored} stored record(s) not readable as points were ignored: their points run again"
         return True
 
     def add(self, records: list[dict]) -> None:
