@@ -134,7 +134,7 @@ def test_a_point_store_with_malformed_records_runs_their_points_again(tmp_path):
     store = tmp_path / f"{spec.name}.jsonl"
     lines = store.read_text().splitlines()
     broken = json.loads(lines[1])
-    broken["result"] = "not a table"
+    del broken["result"]
     store.write_text("\n".join([lines[0], json.dumps(broken), *lines[2:], '{"key": "x"}', "[1, 2]", "{}", ""]))
     said: list[str] = []
     again = registry.module(spec.kind).run(spec, sc, Executor(Options(store=tmp_path, status=said.append)))

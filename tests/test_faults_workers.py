@@ -20,7 +20,8 @@ import pytest
 from conftest import ROOT, fmu_path
 from orchestrator import cli
 from orchestrator.errors import ConfigError
-from orchestrator.study.execute import Executor, Options, PointStore, Task, remove_leftovers
+from orchestrator.study.execute import Executor, Options, Task, remove_leftovers
+from orchestrator.study.points import PointStore
 from orchestrator.study.kinds import design_sweep
 from test_sweeps import SWITCHABLE_GRID, write
 

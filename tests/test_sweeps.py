@@ -22,7 +22,7 @@ from orchestrator.analysis import linear, road_spectra
 from orchestrator.study import claims
 from orchestrator.study import load as loader
 from orchestrator.study.execute import Executor, Options
-from orchestrator.study.execute import digest, point_key
+from orchestrator.study.points import digest, point_key
 from orchestrator.study.kinds import design_spec
 from orchestrator.study.kinds import design_sweep
 from orchestrator.study.run import run as run_study

@@ -28,7 +28,8 @@ from orchestrator.fmi.variables import enum_name
 from orchestrator.report.markdown import table
 from orchestrator.study import values as read
 from orchestrator.study.evaluate import Unusable, design_and_evaluate, road_psd
-from orchestrator.study.execute import Executor, Task, point_key
+from orchestrator.study.execute import Executor, Task
+from orchestrator.study.points import point_key
 from orchestrator.study.kinds.common import DESIGNS, WEIGHTS, base_system, check_design, unstable_count
 from orchestrator.study.results import CurveResult
 from orchestrator.study.spec import Scenario, SystemSpec

@@ -24,7 +24,8 @@ from orchestrator.fmi.variables import enum_value, parameter_defaults
 from orchestrator.report.markdown import road_description, table
 from orchestrator.study import values as read
 from orchestrator.study.evaluate import road_psd
-from orchestrator.study.execute import Executor, Task, sha256
+from orchestrator.study.execute import Executor, Task
+from orchestrator.study.points import sha256
 from orchestrator.study.kinds.common import CLAIM_KEYS, CONTROLLER_FMU, acc_at, dtl_range, pick
 from orchestrator.study.verdicts import TIE, Finding, Verdict, not_checked
 

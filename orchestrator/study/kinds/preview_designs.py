@@ -22,7 +22,8 @@ from orchestrator.report.markdown import pct, table
 from orchestrator.report.plots import plot_acc_dtl
 from orchestrator.study import values as read
 from orchestrator.study.evaluate import road_psd
-from orchestrator.study.execute import Executor, Task, point_key
+from orchestrator.study.execute import Executor, Task
+from orchestrator.study.points import point_key
 
 __all__ = ["KINDS", "PreviewDesignSpec", "DesignTable", "parse", "run", "curves", "write", "markdown"]
 
