@@ -1,7 +1,8 @@
-"""Files written whole or not at all."""
+"""Files: written whole or not at all, and told apart by their content."""
 
 from __future__ import annotations
 
+import hashlib
 import os
 import stat
 import tempfile
@@ -10,7 +11,13 @@ from pathlib import Path
 
 from orchestrator.errors import EnvironmentFault
 
-__all__ = ["replaced_whole"]
+__all__ = ["replaced_whole", "sha256"]
+
+
+def sha256(path) -> str:
+    """The sha256 of a file's content, hex."""
+    with open(path, "rb") as f:
+        return hashlib.file_digest(f, "sha256").hexdigest()
 
 
 @contextmanager

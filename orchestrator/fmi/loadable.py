@@ -9,7 +9,6 @@ per file content for the life of the process: one fork per distinct FMU.
 
 from __future__ import annotations
 
-import hashlib
 import os
 import shutil
 import signal
@@ -20,6 +19,7 @@ from pathlib import Path
 from fmpy import extract, platform, sharedLibraryExtension
 
 from orchestrator.errors import ConfigError
+from orchestrator.files import sha256
 from orchestrator.fmi.instance import FmuInstance
 
 _verdicts: dict[str, str | None] = {}  # sha256 of the .fmu -> the defect, or None when sound
@@ -27,7 +27,7 @@ _verdicts: dict[str, str | None] = {}  # sha256 of the .fmu -> the defect, or No
 
 def check_loadable(fmu: Path, md) -> None:
     """Refuse an FMU whose binary for this platform is missing, fails to load or crashes when loaded."""
-    digest = hashlib.sha256(Path(fmu).read_bytes()).hexdigest()
+    digest = sha256(fmu)
     if digest not in _verdicts:
         _verdicts[digest] = _defect(Path(fmu), md)
     if _verdicts[digest] is not None:

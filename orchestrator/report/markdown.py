@@ -3,12 +3,12 @@ way everywhere, and a road described by its Road FMU parameters."""
 
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from orchestrator.files import sha256
 from orchestrator.fmi.system import model_description
 from orchestrator.fmi.variables import enum_name
 
@@ -27,7 +27,7 @@ def fmt(v) -> str:
 
 def short_sha256(path: Path) -> str:
     """A file's sha256, its first 16 hex digits (enough to tell FMU builds apart in a report)."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+    return sha256(path)[:16]
 
 
 def road_description(values: dict, fmu: Path, sampled: bool = True) -> str:

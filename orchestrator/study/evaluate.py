@@ -48,8 +48,6 @@ from orchestrator.study.spec import CRITERIA, CRITERIA_OUTPUTS, WIRINGS, Scenari
 __all__ = ["linear_model", "road_psd", "plot_variables", "PLOT_VARIABLES", "SeedResult", "simulate_seed",
            "simulate_system", "combine_seeds", "exact_criteria", "evaluate", "design_and_evaluate", "Unusable", "KILO"]
 
-#: The linear model's output for each criterion.
-LINEAR_OUTPUTS = {"ACC": "body_acc", "DTL": "tyre_load", "SWS": "suspension_deflection"}
 
 #: Time histories the report's plot for a controller needs (force-velocity of
 #: the continuously variable damper, Figs 5.2 and 6.5; switching of the

@@ -12,25 +12,25 @@ import json
 import os
 from pathlib import Path
 
-__all__ = ["PointStore", "point_key", "digest", "sha256", "STORE_VERSION"]
+__all__ = ["PointStore", "point_key", "digest", "STORE_VERSION"]
 
 
 #: Bumped whenever stored records would no longer mean what they did (2: unstable exact points
 #: are infeasible, no longer stored with criteria).
 STORE_VERSION = 2
 
-def sha256(path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 def digest(described: dict) -> str:
     """A hex digest of what a sweep's points depend on (a JSON-able description), with the store's version."""
     text = json.dumps({"version": STORE_VERSION, **described}, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:32]
 
+
 def point_key(point: dict) -> str:
     """A point's identity: its values as canonical JSON (floats in full precision)."""
     return json.dumps({k: (float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v)
                        for k, v in sorted(point.items())}, sort_keys=True)
+
 
 def _well_formed(record) -> bool:
     """Whether a stored line is a point's record: its key, and its result (done) or its error (failed)."""
@@ -39,6 +39,7 @@ def _well_formed(record) -> bool:
     if record.get("status") == "done":
         return "result" in record  # any JSON value: what a result is, is the task's
     return record.get("status") == "failed" and isinstance(record.get("error"), str)
+
 
 class PointStore:
     """The append-only record of a sweep's finished points (see the module doc)."""

@@ -11,7 +11,6 @@ anything else found at its path is compiled over.
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import os
 import stat
 import subprocess
@@ -21,6 +20,7 @@ from ctypes import POINTER, Structure, c_double, c_int, c_long, c_uint, c_void_p
 from functools import lru_cache
 from pathlib import Path
 
+from orchestrator.files import sha256
 from orchestrator.fmi.value_kinds import C_TYPE
 
 SOURCE = Path(__file__).resolve().parent / "cosim_core.c"
@@ -77,10 +77,6 @@ def _cache_dir() -> Path:
     return folder
 
 
-def _sha256(file: Path) -> str:
-    return hashlib.sha256(file.read_bytes()).hexdigest()
-
-
 def _build(target: Path) -> None:
     """Compile the core into target, with the sha256 of what was compiled beside it (target + .sha256)."""
     import fmpy
@@ -90,7 +86,7 @@ def _build(target: Path) -> None:
         subprocess.run(["gcc", "-O2", "-shared", "-fPIC", "-std=c99", "-Wall", "-Wextra", "-Werror",
                         "-fvisibility=hidden", f"-I{headers}", str(SOURCE), "-o", str(part)],
                        check=True, capture_output=True, text=True)
-        _digest_file(target).write_text(_sha256(part))
+        _digest_file(target).write_text(sha256(part))
         os.replace(part, target)
 
 
@@ -102,14 +98,14 @@ def _is_ours(target: Path) -> bool:
     """Whether target is the library _build compiled: a plain file whose sha256 is the one recorded."""
     digest = _digest_file(target)
     return (target.is_file() and not target.is_symlink() and digest.is_file()
-            and digest.read_text().strip() == _sha256(target))
+            and digest.read_text().strip() == sha256(target))
 
 
 @lru_cache(maxsize=1)
 def core():
     """The loaded core library, or None when it cannot be built here."""
     try:
-        target = _cache_dir() / f"cosim_core-{hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:16]}.so"
+        target = _cache_dir() / f"cosim_core-{sha256(SOURCE)[:16]}.so"
         if not _is_ours(target):  # absent, half-written or planted: compiled over (os.replace)
             _build(target)
         lib = ctypes.CDLL(str(target))

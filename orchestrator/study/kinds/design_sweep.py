@@ -33,8 +33,9 @@ import numpy as np
 import pandas as pd
 
 from orchestrator.analysis import contour, linear
+from orchestrator.files import sha256
 from orchestrator.study.execute import Executor, Task
-from orchestrator.study.points import PointStore, point_key, sha256
+from orchestrator.study.points import PointStore, point_key
 from orchestrator.study.kinds import design_checks, design_parse, design_report
 from orchestrator.study.kinds.common import short
 from orchestrator.study.kinds.design_points import derived_values, evaluate_point, exact_batch, is_exact, solve_point

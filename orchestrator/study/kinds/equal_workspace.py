@@ -19,13 +19,13 @@ from orchestrator.analysis import linear
 from orchestrator.control import sweep as control_sweep
 from orchestrator.control.models import FMU_SIGNALS, LAWS
 from orchestrator.errors import ConfigError, SimulationError
+from orchestrator.files import sha256
 from orchestrator.fmi.system import check_parameter, model_description
 from orchestrator.fmi.variables import enum_value, parameter_defaults
 from orchestrator.report.markdown import road_description, table
 from orchestrator.study import values as read
 from orchestrator.study.evaluate import road_psd
 from orchestrator.study.execute import Executor, Task
-from orchestrator.study.points import sha256
 from orchestrator.study.kinds.common import CLAIM_KEYS, CONTROLLER_FMU, acc_at, dtl_range, pick
 from orchestrator.study.verdicts import TIE, Finding, Verdict, not_checked
 
