@@ -17,7 +17,6 @@ descriptions are cached by path).
 
 from __future__ import annotations
 
-import hashlib
 import os
 import shutil
 import tempfile
@@ -28,6 +27,7 @@ from urllib.parse import unquote, urlsplit
 from lxml import etree
 
 from orchestrator.errors import ConfigError
+from orchestrator.files import sha256
 from orchestrator.fmi.master import MODES
 from orchestrator.fmi.system import Component, Connection, System, check_parameter, did_you_mean, model_description
 from orchestrator.ssp.schema import (EXPERIMENT_ANNOTATION, FMU_TYPE, NS, PREFIXES, SSC, SSD_NAME,
@@ -80,15 +80,13 @@ def _same_content(z: zipfile.ZipFile, entries: list[zipfile.ZipInfo], folder: Pa
     present = {p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file()}
     if present != {e.filename for e in entries}:
         return False
-    return all(hashlib.sha256(z.read(e)).digest() == hashlib.sha256((folder / e.filename).read_bytes()).digest()
-               for e in entries)
+    return all(z.read(e) == (folder / e.filename).read_bytes() for e in entries)
 
 
 def _unpacked(archive: Path) -> Path:
     """The archive's contents in the cache, unpacked once (atomically: a folder is complete or
     absent) and unpacked again when its folder no longer matches the archive."""
-    with archive.open("rb") as f:
-        digest = hashlib.file_digest(f, "sha256").hexdigest()[:32]
+    digest = sha256(archive)[:32]
     target = cache_dir() / digest
     target.parent.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{digest}."))
