@@ -70,7 +70,7 @@ def _parser() -> argparse.ArgumentParser:
                      help="folder of the sweeps' point stores (default: .sweeps/<out name>/ beside --out); a run "
                           "resumes from it when its settings match, so an interrupted sweep loses no point")
     run.add_argument("--restart", action="store_true",
-                     help="discard the sweeps' stored points and run every point again")
+                     help="discard the stored points of these settings and run every point again")
 
     fig92 = commands.add_parser(
         "fig92", help="draw the ACC-DTL charts of several results folders side by side (Fig 9.2)",

@@ -7,6 +7,7 @@ memory, fig92 on a metrics.csv holding NaN, a point store holding malformed reco
 from __future__ import annotations
 
 import dataclasses
+import errno
 import json
 import os
 import stat
@@ -17,15 +18,19 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from conftest import ROOT, fmu_path
+from conftest import ROOT, earlier_result, fmu_path, folder_bytes
+from orchestrator import cli
 from orchestrator.errors import ConfigError
 from orchestrator.study import load as loader
 from orchestrator.study.execute import Executor, Options
+from orchestrator.study import points
 from orchestrator.study.kinds import registry
+from test_sweeps import HEAD
 
 MINIMAL = ROOT / "tests" / "scenarios" / "minimal.toml"
 CH4 = ROOT / "scenarios" / "ch4.toml"
 ACTIVE = "active-table9-1"
+SWEEP_HEAD = HEAD.format(duration=20.48, step=0.002)
 
 
 @pytest.fixture(autouse=True)
@@ -131,7 +136,7 @@ def test_a_point_store_with_malformed_records_runs_their_points_again(tmp_path):
     sc = loader.load(ROOT / "scenarios" / "ch5.toml")
     spec = dataclasses.replace(next(s for s in sc.sweeps if s.name == "passive-d"), points=3)
     first = registry.module(spec.kind).run(spec, sc, Executor(Options(store=tmp_path)))
-    store = tmp_path / f"{spec.name}.jsonl"
+    (store,) = (tmp_path / spec.name).glob("*.jsonl")
     lines = store.read_text().splitlines()
     broken = json.loads(lines[1])
     del broken["result"]
@@ -141,3 +146,79 @@ def test_a_point_store_with_malformed_records_runs_their_points_again(tmp_path):
     assert any("4 stored record(s) not readable as points were ignored" in line for line in said), said
     assert any("2 of 3 points from" in line for line in said), said
     pd.testing.assert_frame_equal(first.points, again.points)
+
+
+def test_each_setting_keeps_its_own_point_store_so_switching_back_runs_nothing(tmp_path):
+    chosen = ["sweeps.passive-d.points=3"]
+    said: list[str] = []
+    for overrides in (chosen, [*chosen, "sweeps.passive-d.sws=0.031"], chosen):
+        sc = loader.load(ROOT / "scenarios" / "ch5.toml", overrides)
+        spec = next(s for s in sc.sweeps if s.name == "passive-d")
+        registry.module(spec.kind).run(spec, sc, Executor(Options(store=tmp_path, status=said.append)))
+    stored = [line for line in said if "points from" in line]
+    assert len(stored) == 1 and "3 of 3 points from" in stored[0], said  # the third run: the first's store
+    assert len(list((tmp_path / "passive-d").glob("*.jsonl"))) == 2
+
+
+def test_a_store_of_the_earlier_layout_is_moved_into_its_sweeps_folder_and_used(tmp_path):
+    sc = loader.load(ROOT / "scenarios" / "ch5.toml", ["sweeps.passive-d.points=3"])
+    spec = next(s for s in sc.sweeps if s.name == "passive-d")
+    registry.module(spec.kind).run(spec, sc, Executor(Options(store=tmp_path)))
+    (store,) = (tmp_path / "passive-d").glob("*.jsonl")
+    store.rename(tmp_path / "passive-d.jsonl")  # where a store was kept before one store per setting
+    said: list[str] = []
+    registry.module(spec.kind).run(spec, sc, Executor(Options(store=tmp_path, status=said.append)))
+    assert any("3 of 3 points from" in line for line in said), said
+    assert not (tmp_path / "passive-d.jsonl").exists() and store.is_file()
+
+
+def test_a_sweeps_oldest_stores_past_the_kept_number_are_removed(tmp_path, monkeypatch):
+    monkeypatch.setattr(points, "KEPT", 2)
+    for k in range(3):
+        points.open_store(tmp_path, "s", f"d{k}").close()
+        os.utime(tmp_path / "s" / f"d{k}.jsonl", (1e9 + k, 1e9 + k))  # used in this order
+    assert sorted(p.name for p in (tmp_path / "s").iterdir()) == ["d1.jsonl", "d2.jsonl"]
+
+
+class FullAfter:
+    """A point store's file whose disk fills after `records` more records, the next one cut short."""
+
+    def __init__(self, file, records: int):
+        self.file, self.records = file, records
+
+    def write(self, text: str) -> int:
+        if self.records == 0:
+            self.file.write(text[:len(text) // 2])
+            self.file.flush()
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        self.records -= 1
+        return self.file.write(text)
+
+    def __getattr__(self, name):
+        return getattr(self.file, name)
+
+
+def test_a_full_disk_under_the_point_store_mid_sweep_is_one_line_and_loses_no_point(tmp_path, monkeypatch, capsys):
+    path = tmp_path / "s.toml"
+    path.write_text(SWEEP_HEAD + '[[sweeps]]\nname = "cs"\nkind = "grid"\nsystem = "switchable"\n'  # co-simulated, point by point
+                    'axes = { "controller_parameters.C_hard" = [1500.0, 2000.0, 2500.0, 3000.0] }\n')
+    out = tmp_path / "out"
+    before = earlier_result(out)
+    opened = points.PointStore._open
+
+    def filling(self, *args):
+        opened(self, *args)
+        self._file = FullAfter(self._file, 2)
+
+    monkeypatch.setattr(points.PointStore, "_open", filling)
+    assert cli.main(["run", str(path), "--out", str(out), "--quiet"]) == 3
+    (store,) = (tmp_path / ".sweeps" / "out" / "cs").glob("*.jsonl")
+    assert capsys.readouterr().err == f"error: {store}: cannot be written (No space left on device)\n"
+    assert folder_bytes(out) == before  # the previous result, untouched
+    monkeypatch.undo()
+
+    assert cli.main(["run", str(path), "--out", str(out), "--quiet"]) == 0  # room again: resumed
+    assert cli.main(["run", str(path), "--out", str(tmp_path / "whole"), "--quiet", "--restart"]) == 0
+    records = [json.loads(line) for line in store.read_text().splitlines()[1:]]
+    assert [r["status"] for r in records] == ["done"] * 4 and len({r["key"] for r in records}) == 4
+    pd.testing.assert_frame_equal(pd.read_csv(out / "cs.csv"), pd.read_csv(tmp_path / "whole" / "cs.csv"))

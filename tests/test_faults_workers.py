@@ -19,7 +19,7 @@ import pytest
 
 from conftest import ROOT, fmu_path
 from orchestrator import cli
-from orchestrator.errors import ConfigError
+from orchestrator.errors import ConfigError, SimulationError
 from orchestrator.study.execute import Executor, Options, Task, remove_leftovers
 from orchestrator.study.points import PointStore
 from orchestrator.study.kinds import design_sweep
@@ -89,6 +89,28 @@ def test_map_retries_a_task_whose_worker_died(tmp_path):
                             [str(x) for x in range(5)]) == [0, 1, 4, 9, 16]
 
 
+def test_on_dask_a_point_whose_worker_died_is_run_again_then_failed_as_a_fault(tmp_path):
+    import dask
+    distributed = pytest.importorskip("distributed")
+
+    tasks = [Task(str(x), f"x = {x}", square_or_die_once, (str(tmp_path / "died"), x)) for x in range(4)]
+    always = [Task(str(x), f"x = {x}", square_or_always_die, (x,)) for x in range(4)]
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1}), \
+            distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                     dashboard_address=None) as cluster:
+        executor = Executor(Options(scheduler=cluster.scheduler_address))
+        once = executor.run("s", tasks, PointStore(None, "d"))
+        assert (tmp_path / "died").exists() and executor.failed == 0
+        assert {k: r["result"] for k, r in once.items()} == {str(x): x * x for x in range(4)}
+        records = executor.run("s", always, PointStore(None, "d"))
+        with pytest.raises(SimulationError, match=r"^x = \d: KilledWorker: "):  # all or nothing: the first to fail
+            executor.map(square_or_always_die, [(x,) for x in range(4)], [f"x = {x}" for x in range(4)])
+    assert records["2"]["status"] == "failed" and "KilledWorker" in records["2"]["error"]
+    # Dask also charges the tasks queued on a worker that died: those fail as faults too, which a resume reruns
+    assert all(r.get("result") == int(k) ** 2 or (r["error_kind"] == "fault" and "KilledWorker" in r["error"])
+               for k, r in records.items())
+
+
 def test_resume_reruns_fault_failures_but_not_user_errors(tmp_path):
     calls = tmp_path / "calls"
     tasks = [Task(str(x), f"x = {x}", counted, (str(calls), x)) for x in range(3)]
@@ -136,12 +158,13 @@ def _environment(tmp: Path) -> dict:
     return {**os.environ, "TMPDIR": str(tmp), "PYTHONPATH": str(ROOT)}
 
 
-def _when_stored(process, store: Path, count: int) -> None:
-    """Wait until the store holds `count` points (the run is under way)."""
+def _when_stored(process, sweep: Path, count: int) -> Path:
+    """Wait until the sweep's store (in its folder `sweep`) holds `count` points (the run is under way)."""
     deadline = time.monotonic() + 90
     while time.monotonic() < deadline and process.poll() is None:
-        if store.exists() and len(store.read_text().splitlines()) >= 1 + count:
-            return
+        for store in sweep.glob("*.jsonl"):
+            if len(store.read_text().splitlines()) >= 1 + count:
+                return store
         time.sleep(0.02)
     pytest.fail("the sweep finished (or did not start) before it could be killed")
 
@@ -164,10 +187,10 @@ def test_a_sweep_with_a_worker_killed_then_resumed_gives_the_uninterrupted_csv(t
                            timeout=300)
     assert whole.returncode == 0, whole.stderr
 
-    out, store = tmp_path / "killed", tmp_path / ".sweeps" / "killed" / "grid.jsonl"
+    out = tmp_path / "killed"
     process = subprocess.Popen(_command(path, out), cwd=ROOT, env=env, stdout=subprocess.DEVNULL,
                                stderr=subprocess.PIPE, text=True)
-    _when_stored(process, store, 4)
+    store = _when_stored(process, tmp_path / ".sweeps" / "killed" / "grid", 4)
     victim = _workers(process.pid)[0]
     victim.kill()
     _, stderr = process.communicate(timeout=300)
@@ -186,10 +209,9 @@ def test_a_sweep_with_a_worker_killed_then_resumed_gives_the_uninterrupted_csv(t
 def test_workers_die_with_their_killed_parent_and_their_folders_are_cleaned(tmp_path, monkeypatch):
     path = write(tmp_path, SWITCHABLE_GRID.format(ratios=RATIOS), duration=40.96, step=0.001)
     tmp = tmp_path / "tmp"
-    store = tmp_path / ".sweeps" / "out" / "grid.jsonl"
     process = subprocess.Popen(_command(path, tmp_path / "out"), cwd=ROOT, env=_environment(tmp),
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    _when_stored(process, store, 2)
+    _when_stored(process, tmp_path / ".sweeps" / "out" / "grid", 2)
     workers = _workers(process.pid)
     assert len(workers) == 2
     os.kill(process.pid, signal.SIGKILL)  # the main process only

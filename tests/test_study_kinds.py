@@ -57,7 +57,7 @@ def test_every_kind_resumes_from_its_point_store(tmp_path, kind):
     said: list[str] = []
     executor = Executor(Options(store=tmp_path / "store", status=said.append))
     first = registry.module(kind).run(spec, sc, executor)
-    assert (tmp_path / "store" / f"{spec.name}.jsonl").is_file()
+    assert len(list((tmp_path / "store" / spec.name).glob("*.jsonl"))) == 1
     assert not any("points from" in line for line in said)
     said.clear()
     again = registry.module(kind).run(spec, sc, executor)

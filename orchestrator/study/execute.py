@@ -27,6 +27,10 @@ signal named; the other points the broken pool held are run again without being 
 Temporary folders named ``cosim-<pid>-*`` whose process is gone are removed when an
 Executor starts workers (a killed run cannot remove its own).
 
+On Dask, the scheduler runs a task whose worker died again on another worker (its
+``distributed.scheduler.allowed-failures`` times, counting every task queued on a worker
+that died), then the point fails as a fault, which a resume runs again.
+
 Where tasks run: ``jobs`` local worker processes (1: this process), or the Dask scheduler
 ``Options.scheduler`` names (dask.distributed: its workers must import this package and
 see the same FMU paths). Each task is the same computation wherever it runs, so results do
@@ -47,7 +51,7 @@ from pathlib import Path
 from typing import Callable, Protocol
 
 from orchestrator.errors import ConfigError, NoSolutionError, SimulationError
-from orchestrator.study.points import PointStore, digest
+from orchestrator.study.points import PointStore, digest, open_store
 
 __all__ = ["Options", "Progress", "Executor", "Task", "RETRIES", "remove_leftovers"]
 
@@ -149,8 +153,10 @@ class Executor:
 
     def store(self, name: str, described: dict) -> PointStore:
         """The point store of sweep `name`, whose points depend on `described` (see digest)."""
-        path = None if self.options.store is None else Path(self.options.store) / f"{name}.jsonl"
-        store = PointStore(path, digest(described), restart=self.options.restart)
+        if self.options.store is None:
+            store = PointStore(None, digest(described))
+        else:
+            store = open_store(Path(self.options.store), name, digest(described), restart=self.options.restart)
         if store.note:
             self.say(f"sweep {name}: {store.path}: {store.note}")
         return store
@@ -398,10 +404,12 @@ def _on_dask(tasks: list[Task], address: str, finished, raw: bool) -> None:
         futures = {client.submit(*_submitted(t, raw), pure=False): t for t in tasks}
         with client.as_current():  # as_completed finds the client this way, not as the process default
             for future, record in as_completed(list(futures), with_results=True, raise_errors=False):
-                if isinstance(record, BaseException):
+                if future.status != "finished":  # the cluster failed, not the task (whose errors come as data):
+                    # e.g. KilledWorker, once the scheduler's own retries on other workers are spent
+                    error = future.exception() if future.status == "error" else record
                     if raw:
-                        raise record
-                    record = {"status": "failed", "error": _failure(record), "seconds": 0.0}
+                        raise SimulationError(f"{futures[future].label}: {_failure(error)}") from error
+                    record = {"status": "failed", "error": _failure(error), "seconds": 0.0, "error_kind": "fault"}
                 if not finished(futures[future], record):
                     for other in futures:
                         other.cancel()
