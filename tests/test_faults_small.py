@@ -204,13 +204,8 @@ def test_a_full_disk_under_the_point_store_mid_sweep_is_one_line_and_loses_no_po
                     'axes = { "controller_parameters.C_hard" = [1500.0, 2000.0, 2500.0, 3000.0] }\n')
     out = tmp_path / "out"
     before = earlier_result(out)
-    opened = points.PointStore._open
-
-    def filling(self, *args):
-        opened(self, *args)
-        self._file = FullAfter(self._file, 2)
-
-    monkeypatch.setattr(points.PointStore, "_open", filling)
+    monkeypatch.setattr(points, "open", lambda path, mode, **kwargs: FullAfter(open(path, mode, **kwargs), 2)
+                        if mode == "a" else open(path, mode, **kwargs), raising=False)  # the store's appends
     assert cli.main(["run", str(path), "--out", str(out), "--quiet"]) == 3
     (store,) = (tmp_path / ".sweeps" / "out" / "cs").glob("*.jsonl")
     assert capsys.readouterr().err == f"error: {store}: cannot be written (No space left on device)\n"

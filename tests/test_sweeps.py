@@ -170,20 +170,23 @@ def test_store_resumes_and_failed_points_are_recorded(tmp_path, monkeypatch):
                         if point_key(point) == failing else pytest.fail("a stored point ran again"))
     again = design_sweep.run(spec, sc, stored)
     assert again.ran == 1 and again.from_store == 5 and (again.points["status"] == "done").all()
-    lines = (tmp_path / "store" / "grid.jsonl").read_text().splitlines()
-    assert json.loads(lines[0])["digest"] == digest(design_sweep.described(spec, sc)) and len(lines) == 8
+    settings = digest(design_sweep.described(spec, sc))
+    lines = (tmp_path / "store" / "grid" / f"{settings}.jsonl").read_text().splitlines()
+    assert json.loads(lines[0])["digest"] == settings and len(lines) == 8
 
-    # other settings: the store starts afresh
+    # other settings: a store of their own, beside the first
     changed = loader.load(write(tmp_path, SWITCHABLE_GRID.format(ratios="[1.0, 0.5, 0.2]"), duration=40.96))
     monkeypatch.setattr(design_sweep, "evaluate_point", real)
     fresh = design_sweep.run(changed.sweeps[0], changed, stored)
-    assert fresh.ran == 6 and "starting afresh" in fresh.notes[0]
+    assert fresh.ran == 6 and not fresh.notes and len(list((tmp_path / "store" / "grid").iterdir())) == 2
 
 
 def test_a_killed_sweep_resumes_with_no_point_lost_or_run_twice(tmp_path):
     ratios = "[1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1]"
     path = write(tmp_path, SWITCHABLE_GRID.format(ratios=ratios), duration=81.92, step=0.001)
-    out, store = tmp_path / "out", tmp_path / ".sweeps" / "out" / "grid.jsonl"
+    sc = loader.load(path)
+    out = tmp_path / "out"
+    store = tmp_path / ".sweeps" / "out" / "grid" / f"{digest(design_sweep.described(sc.sweeps[0], sc))}.jsonl"
     command = [sys.executable, "-m", "orchestrator", "run", str(path), "--out", str(out), "--jobs", "1", "--quiet"]
     process = subprocess.Popen(command, cwd=ROOT, start_new_session=True, stdout=subprocess.DEVNULL,
                                stderr=subprocess.PIPE)
