@@ -99,3 +99,19 @@ class Instance(FmuInstance):
 
     def free(self):
         self.slave.freeInstance()
+
+
+# The fault tests' tally (tests/fault_checks.py), printed at the end of every run that ran them.
+
+def pytest_runtest_logreport(report):
+    if report.when == "call" and Path(report.fspath).name.startswith("test_faults"):
+        from fault_checks import TALLY
+
+        TALLY.faults += 1
+
+
+def pytest_terminal_summary(terminalreporter):
+    from fault_checks import TALLY
+
+    if TALLY.faults:
+        terminalreporter.write_line(TALLY.line())

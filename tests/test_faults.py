@@ -19,6 +19,7 @@ from pathlib import Path
 import pytest
 
 from conftest import ROOT, earlier_result, fmu_path, folder_bytes
+from fault_checks import in_process, kept, one_error_line, orchestrator
 from orchestrator import cli
 from orchestrator.report import folders
 
@@ -31,20 +32,6 @@ def fmus_built():
     fmu_path("Road"), fmu_path("QuarterCarPassive")
 
 
-def orchestrator(*args, cwd=ROOT, env=None) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONPATH": str(ROOT), **(env or {})}
-    return subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=300)
-
-
-def one_error_line(status: int, stderr: str, expected_status: int) -> str:
-    assert status == expected_status, stderr
-    assert "Traceback" not in stderr
-    lines = stderr.splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), stderr
-    return lines[0]
-
-
 def tree(folder: Path) -> dict[str, bytes | None]:
     """Every path below `folder` with its bytes (None for a folder)."""
     return {str(p.relative_to(folder)): None if p.is_dir() else p.read_bytes()
@@ -55,11 +42,6 @@ def complete(folder: Path) -> bool:
     """Whether `folder` is a whole result: its marker lists exactly the files it holds."""
     listed = json.loads((folder / folders.MARKER).read_text())["files"]
     return sorted(listed) == sorted(set(folder_bytes(folder)) - {folders.MARKER}) and len(listed) > 2
-
-
-def in_process(capsys, *args) -> tuple[int, str]:
-    status = cli.main([str(a) for a in args])
-    return status, capsys.readouterr().err
 
 
 # --- results folders and environment errors
@@ -87,7 +69,7 @@ def test_an_out_that_is_not_this_tools_results_is_refused_and_untouched(tmp_path
     (work / "file.txt").write_text("a file\n")
     before = tree(tmp_path)
     done = orchestrator("run", MINIMAL, "--out", out, *QUICK, cwd=work)
-    line = one_error_line(done.returncode, done.stderr, 2)
+    line = one_error_line(done, 2)
     assert line.startswith(f"error: --out {out}: ") and why in line, line
     assert tree(tmp_path) == before
 
@@ -106,8 +88,8 @@ def test_a_failing_run_leaves_the_previous_result_intact(tmp_path):
     before = earlier_result(out)
     done = orchestrator("run", MINIMAL, "--out", out, *QUICK, "--set", "road.source=file",
                         "--set", "road.file=/no/such/road.csv")
-    one_error_line(done.returncode, done.stderr, 1)
-    assert folder_bytes(out) == before
+    one_error_line(done, 1)
+    assert kept(out, before)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
 
 
@@ -130,8 +112,8 @@ def test_a_run_that_breaks_while_writing_leaves_the_previous_result_intact(capsy
         with pytest.raises(fault):
             cli.main(["run", str(MINIMAL), "--out", str(out), *QUICK])
     else:
-        one_error_line(*in_process(capsys, "run", MINIMAL, "--out", out, *QUICK), status)
-    assert folder_bytes(out) == before
+        one_error_line(in_process(capsys, "run", MINIMAL, "--out", out, *QUICK), status)
+    assert kept(out, before)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
 
 
@@ -145,9 +127,9 @@ def test_sigkill_of_the_run_keeps_the_previous_result_and_the_next_run_cleans_up
     time.sleep(random.uniform(0.5, 3.0))
     run.send_signal(signal.SIGKILL)
     run.wait(timeout=30)
-    kept = folder_bytes(out)
-    assert kept == before or complete(out), "killed after its swap, the run may have put its complete result in"
-    before = kept
+    now = folder_bytes(out)
+    assert now == before or complete(out), "killed after its swap, the run may have put its complete result in"
+    before = now
     # killed while its new result is half written: the hidden partial folder stays behind
     writer = subprocess.Popen([sys.executable, "-c", (
         "import sys, time; from pathlib import Path; from orchestrator.report import folders\n"
@@ -159,7 +141,7 @@ def test_sigkill_of_the_run_keeps_the_previous_result_and_the_next_run_cleans_up
     writer.send_signal(signal.SIGKILL)
     writer.wait(timeout=30)
     assert (tmp_path / f".out.partial-{writer.pid}" / "metrics.csv").exists()
-    assert folder_bytes(out) == before
+    assert kept(out, before)
     done = orchestrator("run", MINIMAL, "--out", out, *QUICK)
     assert done.returncode == 0, done.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"], "the killed run's partial folder is left"
@@ -172,7 +154,7 @@ def test_a_previous_result_moved_aside_by_a_run_killed_mid_swap_is_put_back(tmp_
     gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
     out.rename(tmp_path / f".out.previous-{int(gone.stdout)}")  # as a run killed between its two renames
     folders.prepare(out)
-    assert folder_bytes(out) == before and sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+    assert kept(out, before) and sorted(p.name for p in tmp_path.iterdir()) == ["out"]
 
 
 @pytest.mark.parametrize("error", [errno.EACCES, errno.EROFS, errno.ENOSPC])
@@ -185,11 +167,11 @@ def test_a_refused_write_is_one_line_with_status_3_and_the_debug_flag_shows_it(c
         raise OSError(error, os.strerror(error), str(self))
 
     monkeypatch.setattr(Path, "mkdir", refused)
-    line = one_error_line(*in_process(capsys, "run", MINIMAL, "--out", out, *QUICK), 3)
+    line = one_error_line(in_process(capsys, "run", MINIMAL, "--out", out, *QUICK), 3)
     assert line == f"error: {out}: cannot be written ({os.strerror(error)})"
     with pytest.raises(cli.EnvironmentFault):
         cli.main(["--debug", "run", str(MINIMAL), "--out", str(out), *QUICK])
-    assert folder_bytes(out) == before
+    assert kept(out, before)
 
 
 def test_a_full_disk_while_the_results_are_written_keeps_the_previous_result(capsys, monkeypatch, tmp_path):
@@ -202,9 +184,9 @@ def test_a_full_disk_while_the_results_are_written_keeps_the_previous_result(cap
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
     monkeypatch.setattr(pd.DataFrame, "to_csv", full)
-    line = one_error_line(*in_process(capsys, "run", MINIMAL, "--out", out, *QUICK), 3)
+    line = one_error_line(in_process(capsys, "run", MINIMAL, "--out", out, *QUICK), 3)
     assert line == f"error: {out}: cannot be written (No space left on device)"
-    assert folder_bytes(out) == before and sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+    assert kept(out, before) and sorted(p.name for p in tmp_path.iterdir()) == ["out"]
 
 
 @pytest.fixture
@@ -259,11 +241,11 @@ def test_every_command_on_a_full_disk_is_one_line_with_status_3(tmp_path, small_
     env = {"XDG_CACHE_HOME": str(tmp_path / "cache")}
     for name, args in runs.items():
         done = orchestrator(*args, env=env)
-        line = one_error_line(done.returncode, done.stderr, 3)
+        line = one_error_line(done, 3)
         assert line.endswith(": cannot be written (No space left on device)"), (name, line)
     done = orchestrator("run", MINIMAL, "--out", earlier, *QUICK)
-    one_error_line(done.returncode, done.stderr, 3)
-    assert folder_bytes(earlier) == before and (small_disk / "ch4.toml").read_bytes() == scenario
+    one_error_line(done, 3)
+    assert kept(earlier, before) and (small_disk / "ch4.toml").read_bytes() == scenario
     assert sorted(p.name for p in small_disk.iterdir()) == ["ch4.toml", "earlier", "filler"]
 
 
@@ -272,5 +254,5 @@ def test_every_command_into_a_read_only_folder_is_one_line_with_status_3(tmp_pat
     subprocess.run(["mount", "-o", "remount,ro", str(small_disk)], check=True)
     for name, args in runs.items():
         done = orchestrator(*args, env={"XDG_CACHE_HOME": str(tmp_path / "cache")})
-        line = one_error_line(done.returncode, done.stderr, 3)
+        line = one_error_line(done, 3)
         assert line.endswith(": cannot be written (Read-only file system)"), (name, line)

@@ -11,12 +11,12 @@ import re
 import shutil
 import stat
 import subprocess
-import sys
 import zipfile
 
 import pytest
 
 from conftest import ROOT, fmu_path
+from fault_checks import one_error_line, orchestrator
 
 # the minimal test scenario's road, simulation and analysis, with one system of our own
 SCENARIO = (ROOT / "tests" / "scenarios" / "minimal.toml").read_text().split("[[systems]]")[0] + """
@@ -42,17 +42,7 @@ def cli_tree(tmp_path, damage=None, wiring='wiring = "quarter_car"'):
 
 
 def run_cli(tree, *args):
-    return subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)], cwd=tree,
-                          env={"PATH": "/usr/bin:/bin", "PYTHONPATH": str(tree), "HOME": str(tree)},
-                          capture_output=True, text=True, timeout=300)
-
-
-def one_error_line(proc, status=2) -> str:
-    assert proc.returncode == status, (proc.returncode, proc.stderr)
-    assert "Traceback" not in proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr
-    return lines[0]
+    return orchestrator(*args, cwd=tree, clean_env=True)
 
 
 def rewrite(fmu, md=None, drop=(), binary=None):
@@ -135,8 +125,7 @@ def test_unconnected_input_is_refused(tmp_path, case):
     wiring, status, expect = UNCONNECTED[case]
     path = tmp_path / "s.toml"
     path.write_text(SCENARIO.format(vehicle="QuarterCarPassive", wiring=wiring))
-    proc = subprocess.run([sys.executable, "-m", "orchestrator", "run", path, "--out", tmp_path / "out", "--quiet"],
-                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    proc = orchestrator("run", path, "--out", tmp_path / "out", "--quiet")
     assert expect in one_error_line(proc, status)
 
 
@@ -179,9 +168,8 @@ def test_a_zip_bomb_is_refused_before_it_is_unpacked(tmp_path):
     with zipfile.ZipFile(bomb, "a", zipfile.ZIP_DEFLATED) as z:
         z.writestr("resources/zeros.bin", bytes(64 << 20))  # 64 MiB in about 64 kB
     cache = tmp_path / "cache"
-    proc = subprocess.run([sys.executable, "-m", "orchestrator", "run-ssp", bomb, "--out", tmp_path / "r.csv"],
-                          cwd=ROOT, env={"PATH": "/usr/bin:/bin", "XDG_CACHE_HOME": str(cache),
-                                         "HOME": str(tmp_path)}, capture_output=True, text=True, timeout=300)
+    proc = orchestrator("run-ssp", bomb, "--out", tmp_path / "r.csv", clean_env=True,
+                        env={"XDG_CACHE_HOME": str(cache), "HOME": str(tmp_path)})
     line = one_error_line(proc)
     assert "bomb.ssp: entry 'resources/zeros.bin' unpacks" in line and "a zip bomb" in line, line
     assert sum(p.stat().st_size for p in cache.rglob("*") if p.is_file()) < 1 << 20

@@ -11,14 +11,13 @@ import errno
 import json
 import os
 import stat
-import subprocess
-import sys
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from conftest import ROOT, earlier_result, fmu_path, folder_bytes
+from conftest import ROOT, earlier_result, fmu_path
+from fault_checks import every_point_once, in_process, kept, one_error_line, orchestrator
 from orchestrator import cli
 from orchestrator.errors import ConfigError
 from orchestrator.study import load as loader
@@ -36,19 +35,6 @@ SWEEP_HEAD = HEAD.format(duration=20.48, step=0.002)
 @pytest.fixture(autouse=True)
 def fmus_built():
     fmu_path("Road"), fmu_path("QuarterCarPassive"), fmu_path("StateFeedback"), fmu_path("QuarterCarActive")
-
-
-def orchestrator(*args):
-    return subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)], cwd=ROOT,
-                          capture_output=True, text=True, timeout=120)
-
-
-def one_error_line(proc, status=2) -> str:
-    assert proc.returncode == status, proc.stderr
-    assert "Traceback" not in proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr
-    return lines[0]
 
 
 def test_a_scenario_with_a_byte_order_mark_loads_as_without(tmp_path):
@@ -206,14 +192,13 @@ def test_a_full_disk_under_the_point_store_mid_sweep_is_one_line_and_loses_no_po
     before = earlier_result(out)
     monkeypatch.setattr(points, "open", lambda path, mode, **kwargs: FullAfter(open(path, mode, **kwargs), 2)
                         if mode == "a" else open(path, mode, **kwargs), raising=False)  # the store's appends
-    assert cli.main(["run", str(path), "--out", str(out), "--quiet"]) == 3
+    line = one_error_line(in_process(capsys, "run", path, "--out", out, "--quiet"), 3)
     (store,) = (tmp_path / ".sweeps" / "out" / "cs").glob("*.jsonl")
-    assert capsys.readouterr().err == f"error: {store}: cannot be written (No space left on device)\n"
-    assert folder_bytes(out) == before  # the previous result, untouched
+    assert line == f"error: {store}: cannot be written (No space left on device)"
+    assert kept(out, before)
     monkeypatch.undo()
 
     assert cli.main(["run", str(path), "--out", str(out), "--quiet"]) == 0  # room again: resumed
-    assert cli.main(["run", str(path), "--out", str(tmp_path / "whole"), "--quiet", "--restart"]) == 0
-    records = [json.loads(line) for line in store.read_text().splitlines()[1:]]
-    assert [r["status"] for r in records] == ["done"] * 4 and len({r["key"] for r in records}) == 4
+    assert cli.main(["run", str(path), "--out", str(tmp_path / "whole"), "--quiet"]) == 0
+    assert every_point_once(store, 4)
     pd.testing.assert_frame_equal(pd.read_csv(out / "cs.csv"), pd.read_csv(tmp_path / "whole" / "cs.csv"))

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import random
 import signal
 import subprocess
 import sys
@@ -18,6 +19,7 @@ import psutil
 import pytest
 
 from conftest import ROOT, fmu_path
+from fault_checks import every_point_once, read
 from orchestrator import cli
 from orchestrator.errors import ConfigError, SimulationError
 from orchestrator.study.execute import Executor, Options, Task, remove_leftovers
@@ -185,23 +187,23 @@ def test_a_sweep_with_a_worker_killed_then_resumed_gives_the_uninterrupted_csv(t
     env = _environment(tmp_path / "tmp")
     whole = subprocess.run(_command(path, tmp_path / "whole"), cwd=ROOT, env=env, capture_output=True, text=True,
                            timeout=300)
+    read(whole.stderr)
     assert whole.returncode == 0, whole.stderr
 
     out = tmp_path / "killed"
     process = subprocess.Popen(_command(path, out), cwd=ROOT, env=env, stdout=subprocess.DEVNULL,
                                stderr=subprocess.PIPE, text=True)
-    store = _when_stored(process, tmp_path / ".sweeps" / "killed" / "grid", 4)
+    store = _when_stored(process, tmp_path / ".sweeps" / "killed" / "grid", random.randint(1, 12))  # a random moment
     victim = _workers(process.pid)[0]
     victim.kill()
-    _, stderr = process.communicate(timeout=300)
+    stderr = read(process.communicate(timeout=300)[1])
     assert process.returncode == 0, stderr  # the killed worker's point ran again on a fresh worker
     resumed = subprocess.run(_command(path, out)[:-1], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    read(resumed.stderr)
     assert resumed.returncode == 0, resumed.stderr
     assert f"sweep grid: 20 of 20 points from {store}" in resumed.stderr
 
-    records = [json.loads(line) for line in store.read_text().splitlines()[1:]]
-    assert len(records) == 20 and len({r["key"] for r in records}) == 20  # none lost, none recorded twice
-    assert all(r["status"] == "done" for r in records)
+    assert every_point_once(store, 20)
     pd.testing.assert_frame_equal(pd.read_csv(out / "grid.csv"), pd.read_csv(tmp_path / "whole" / "grid.csv"))
     assert not list((tmp_path / "tmp").glob(f"cosim-{victim.pid}-*"))  # removed when the pool was replaced
 
