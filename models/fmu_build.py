@@ -1,4 +1,4 @@
-"""Build one FMI 2.0 Co-Simulation FMU from a model folder.
+"""Build one FMI 2.0 FMU (Co-Simulation and Model Exchange in one archive) from a model folder.
 
 A model folder holds `variables.toml` (the declarative variable table) and
 `model.c` (the physics). A declaration several models share is written once, in
@@ -12,6 +12,15 @@ An output (or local) may carry `limit = "<parameter>"`: after every
 communication step the runtime fails the step when |value| exceeds that Real
 parameter (fmu_check_limits, models/runtime), so a diverging response stops
 inside the FMU, in every importer.
+
+The continuous states (`model.states`) are exposed for Model Exchange without
+being declared twice: each state `s` becomes a local Real variable `s` (value
+reference STATE_VR + k) and its derivative a local `der(s)` (DERIVATIVE_VR + k)
+with the standard's `derivative` attribute, appended after the declared
+variables so their indices and C slots do not move; the runtime fills both
+from the states and the derivatives hook. `model.event_indicators` names the
+model's state-event indicators (C enum Z_<name>), their count being
+numberOfEventIndicators.
 
     python models/fmu_build.py models/QuarterCarPassive --out fmus
 """
@@ -68,9 +77,14 @@ CAUSALITIES = {"parameter", "calculatedParameter", "input", "output", "local"}
 VARIABILITIES = {"constant", "fixed", "tunable", "discrete", "continuous"}
 VARIABLE_KEYS = {"name", "vr", "type", "causality", "variability", "start", "unit", "min", "max",
                  "description", "depends", "limit"}
-MODEL_KEYS = {"name", "description", "states", "discrete", "can_interpolate_inputs",
+MODEL_KEYS = {"name", "description", "states", "discrete", "event_indicators", "can_interpolate_inputs",
               "max_output_derivative_order", "sources", "experiment"}
 C_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+# Value references of the generated state and derivative variables (state k: STATE_VR + k);
+# a declared variable's vr stays below STATE_VR.
+STATE_VR, DERIVATIVE_VR = 1000, 2000
+# Part of the GUID: the interfaces the archive's description and binary offer.
+INTERFACES = ["CoSimulation", "ModelExchange"]
 
 
 class TableError(Exception):
@@ -91,6 +105,8 @@ class Variable:
     description: str
     depends: list[str]
     limit: str | None = None  # a Real parameter bounding |value| after every step (fmu_check_limits)
+    derivative_of: str | None = None  # a generated der(s): the name of the state variable s
+    c_name: str = ""     # its name in the C enums (R_<c_name>): the name, or state_s / der_s when generated
     index: int = 0       # 1-based position in ModelVariables
     slot: int = 0        # index in the C array of its basic type
 
@@ -114,6 +130,7 @@ class Model:
     folder: Path
     states: list[str]
     discrete: list[str]
+    event_indicators: list[str]
     can_interpolate_inputs: bool
     max_output_derivative_order: int
     sources: list[str]
@@ -160,15 +177,16 @@ def load_model(folder: Path) -> Model:
         folder=folder,
         states=list(head.get("states", [])),
         discrete=list(head.get("discrete", [])),
+        event_indicators=list(head.get("event_indicators", [])),
         can_interpolate_inputs=bool(head.get("can_interpolate_inputs", False)),
         max_output_derivative_order=int(head.get("max_output_derivative_order", 0)),
         sources=list(head.get("sources", [])),
         experiment=dict(head.get("experiment", {})),
         types={tname: t for tname, (t, _) in types.items()},
     )
-    for name in model.states + model.discrete:
+    for name in model.states + model.discrete + model.event_indicators:
         _require(isinstance(name, str) and bool(C_NAME.match(name)), where,
-                 f"model.states/discrete: '{name}' must be a C identifier")
+                 f"model.states/discrete/event_indicators: '{name}' must be a C identifier")
     for tname, (t, declared_in) in types.items():
         _require(C_NAME.match(tname) is not None and tname not in BASIC_TYPES, declared_in,
                  f"types.{tname}: the name must be a C identifier other than a basic type")
@@ -186,6 +204,7 @@ def load_model(folder: Path) -> Model:
         resolved["variables"] = [d.row for d in declarations]
     if model.types:
         resolved["types"] = model.types
+    resolved["interfaces"] = INTERFACES
     model.guid = "{" + str(uuid.uuid5(GUID_NAMESPACE, json.dumps(resolved, sort_keys=True))) + "}"
     return model
 
@@ -288,7 +307,8 @@ def _parse_variables(model: Model, declarations: list[Declaration], table: str) 
             raise TableError(f"{table}: variable '{name}' is declared twice: {_place(first_with_name[name])} "
                              f"and {_place(d)}")
         vr = row.get("vr")
-        _require(isinstance(vr, int) and 0 <= vr < 100000, where, f"{at}.vr must be an integer in 0..99999")
+        _require(isinstance(vr, int) and 0 <= vr < STATE_VR, where,
+                 f"{at}.vr must be an integer in 0..{STATE_VR - 1} (the states' variables take {STATE_VR} on)")
         if vr in first_with_vr:
             raise TableError(f"{table}: variable '{name}': vr = {vr} is already used by {_place(first_with_vr[vr])}")
         vtype = row.get("type", "Real")
@@ -338,7 +358,7 @@ def _parse_variables(model: Model, declarations: list[Declaration], table: str) 
                  where, f"{at}.limit must name a parameter, and is only for Real outputs and locals")
         var = Variable(name=name, vr=vr, type=vtype, causality=causality, variability=variability, start=start,
                        unit=unit, min=lo, max=hi, description=row.get("description", ""), depends=depends,
-                       limit=limit)
+                       limit=limit, c_name=name)
         var.index = len(model.variables) + 1
         var.slot = slots[var.basic_type]
         slots[var.basic_type] += 1
@@ -358,6 +378,30 @@ def _parse_variables(model: Model, declarations: list[Declaration], table: str) 
         step = by_name.get("integrator_step")
         _require(step is not None and step.type == "Real" and step.causality == "parameter", table,
                  "a model with states needs a Real parameter 'integrator_step'")
+    _add_state_variables(model, by_name, table, slots)
+
+
+def _add_state_variables(model: Model, by_name: dict, table: str, slots: dict) -> None:
+    """Each continuous state and its derivative as local Reals after the declared variables."""
+    generated = []
+    for k, s in enumerate(model.states):
+        _require(s not in by_name, table, f"model.states: '{s}' is also a declared variable's name; "
+                 "a state's variable takes the state's name")
+        generated.append(Variable(name=s, vr=STATE_VR + k, type="Real", causality="local",
+                                  variability="continuous", start=None, unit=None, min=None, max=None,
+                                  description=f"Continuous state {s} (Model Exchange)", depends=[]))
+    for k, s in enumerate(model.states):
+        generated.append(Variable(name=f"der({s})", vr=DERIVATIVE_VR + k, type="Real", causality="local",
+                                  variability="continuous", start=None, unit=None, min=None, max=None,
+                                  description=f"Time derivative of the state {s}", depends=[], derivative_of=s))
+    for var in generated:
+        var.c_name = f"der_{var.derivative_of}" if var.derivative_of else f"state_{var.name}"
+        _require(var.c_name not in by_name, table, f"variable '{var.c_name}' has the C name of the generated "
+                 f"variable '{var.name}'; rename it")
+        var.index = len(model.variables) + 1
+        var.slot = slots["Real"]
+        slots["Real"] += 1
+        model.variables.append(var)
 
 
 # ---------------------------------------------------------------- C code
@@ -382,12 +426,14 @@ def variables_header(model: Model) -> str:
     out = [f"/* Generated from {model.name}/variables.toml by fmu_build.py: do not edit. */",
            "#ifndef VARIABLES_H", "#define VARIABLES_H", '#include "fmu_model.h"', ""]
     for basic in ("Real", "Integer", "Boolean", "String"):
-        members = [f"{SLOT_PREFIX[basic]}_{v.name} = {v.slot}" for v in model.variables if v.basic_type == basic]
+        members = [f"{SLOT_PREFIX[basic]}_{v.c_name} = {v.slot}" for v in model.variables if v.basic_type == basic]
         out.append("enum { " + ", ".join(members + [f"FMU_N_{basic.upper()} = {len(members)}"]) + " };")
     out.append("enum { " + ", ".join([f"X_{s} = {k}" for k, s in enumerate(model.states)]
                                     + [f"FMU_N_STATES = {len(model.states)}"]) + " };")
     out.append("enum { " + ", ".join([f"D_{s} = {k}" for k, s in enumerate(model.discrete)]
                                     + [f"FMU_N_DISCRETE = {len(model.discrete)}"]) + " };")
+    out.append("enum { " + ", ".join([f"Z_{s} = {k}" for k, s in enumerate(model.event_indicators)]
+                                    + [f"FMU_N_EVENT_INDICATORS = {len(model.event_indicators)}"]) + " };")
     for tname, t in model.types.items():
         out.append("enum { " + ", ".join(f"{tname}_{item['name']} = {item['value']}" for item in t["items"]) + " };")
     out += ["", "static const FmuVariable FMU_VARIABLES[] = {"]
@@ -409,6 +455,11 @@ def variables_header(model: Model) -> str:
     out.append(f"enum {{ FMU_N_LIMITS = {len(limits)} }};")
     if limits:  # C has no empty arrays: without limits the model points nowhere
         out.append("static const FmuLimit FMU_LIMITS[] = {" + ", ".join(limits) + "};")
+    if model.states:  # the Real slots of each state's variable and of its derivative's
+        real = {v.name: v.slot for v in model.variables}
+        out.append("static const int FMU_STATE_SLOTS[] = {" + ", ".join(str(real[s]) for s in model.states) + "};")
+        out.append("static const int FMU_DERIVATIVE_SLOTS[] = {"
+                   + ", ".join(str(real[f"der({s})"]) for s in model.states) + "};")
     out += ["", "#endif", ""]
     return "\n".join(out)
 
@@ -427,7 +478,9 @@ static const FmuModel fmu_model = {{
     FMU_VARIABLES, sizeof FMU_VARIABLES / sizeof FMU_VARIABLES[0],
     FMU_VR_INDEX, sizeof FMU_VR_INDEX / sizeof FMU_VR_INDEX[0],
     FMU_N_REAL, FMU_N_INTEGER, FMU_N_BOOLEAN, FMU_N_STRING,
-    FMU_N_STATES, FMU_N_DISCRETE, {step}, {model.max_output_derivative_order},
+    FMU_N_STATES, FMU_N_DISCRETE, {step},
+    {"FMU_STATE_SLOTS, FMU_DERIVATIVE_SLOTS" if model.states else "NULL, NULL"}, FMU_N_EVENT_INDICATORS,
+    {model.max_output_derivative_order},
     &model_hooks,
     {"FMU_LIMITS" if any(v.limit for v in model.variables) else "NULL"}, FMU_N_LIMITS,
 }};
@@ -452,7 +505,14 @@ def model_description(model: Model) -> bytes:
     used_units = sorted({v.unit for v in model.variables if v.unit})
     root = etree.Element("fmiModelDescription", fmiVersion="2.0", modelName=model.name, guid=model.guid,
                          description=model.description, generationTool="suspension-cosim fmu_build.py",
-                         variableNamingConvention="structured", numberOfEventIndicators="0")
+                         variableNamingConvention="structured",
+                         numberOfEventIndicators=str(len(model.event_indicators)))
+    # The same binary serves both interfaces (modelIdentifier is its file name); ME comes first in the XSD.
+    me = etree.SubElement(root, "ModelExchange", modelIdentifier=model.name, needsExecutionTool="false",
+                          completedIntegratorStepNotNeeded="false", canBeInstantiatedOnlyOncePerProcess="false",
+                          canNotUseMemoryManagementFunctions="false", canGetAndSetFMUstate="true",
+                          canSerializeFMUstate="true", providesDirectionalDerivative="false")
+    etree.SubElement(etree.SubElement(me, "SourceFiles"), "File", name="fmu.c")
     cs = etree.SubElement(root, "CoSimulation", modelIdentifier=model.name, needsExecutionTool="false",
                           canHandleVariableCommunicationStepSize="true",
                           canInterpolateInputs=_fmt(model.can_interpolate_inputs),
@@ -487,6 +547,7 @@ def model_description(model: Model) -> bytes:
             "stopTime": _fmt(float(model.experiment.get("stop", 1.0))),
             "stepSize": _fmt(float(model.experiment.get("step", 1e-3)))})
     mv = etree.SubElement(root, "ModelVariables")
+    by_name = {v.name: v for v in model.variables}
     for v in model.variables:
         attrs = {"name": v.name, "valueReference": str(v.vr), "description": v.description,
                  "causality": v.causality, "variability": v.variability}
@@ -508,22 +569,33 @@ def model_description(model: Model) -> bytes:
                 tattrs["max"] = _fmt(v.max)
         if v.start is not None:
             tattrs["start"] = _fmt(v.start)
+        if v.derivative_of is not None:
+            tattrs["derivative"] = str(by_name[v.derivative_of].index)
         etree.SubElement(sv, element, tattrs)
     ms = etree.SubElement(root, "ModelStructure")
-    by_name = {v.name: v for v in model.variables}
     outputs = [v for v in model.variables if v.causality == "output"]
-    if outputs:
+    states = [by_name[s].index for s in model.states]
+    derivatives = [by_name[f"der({s})"] for s in model.states]
+    if outputs:  # an output depends on the states (for Model Exchange) and on its declared inputs
         out_el = etree.SubElement(ms, "Outputs")
         for v in outputs:
-            deps = sorted(by_name[d].index for d in v.depends)
+            deps = sorted(set(states) | {by_name[d].index for d in v.depends})
             etree.SubElement(out_el, "Unknown", index=str(v.index), dependencies=" ".join(map(str, deps)))
+    if derivatives:  # no dependencies attribute: each may depend on every state and input
+        der_el = etree.SubElement(ms, "Derivatives")
+        for v in derivatives:
+            etree.SubElement(der_el, "Unknown", index=str(v.index))
     initial_unknowns = [v for v in model.variables
                         if v.causality in ("output", "calculatedParameter") and v.initial == "calculated"]
+    initial_unknowns += [by_name[s] for s in model.states] + derivatives
     if initial_unknowns:
         exact = [v.index for v in model.variables if v.causality == "parameter"]
+        inputs = [v.index for v in model.variables if v.causality == "input"]
         iu = etree.SubElement(ms, "InitialUnknowns")
-        for v in initial_unknowns:
-            deps = sorted(set(exact) | {by_name[d].index for d in v.depends})
+        for v in sorted(initial_unknowns, key=lambda v: v.index):
+            # a state starts on the road, so it and its derivative depend on the inputs too
+            known = inputs if v.name in model.states or v.derivative_of else []
+            deps = sorted(set(exact) | set(known) | {by_name[d].index for d in v.depends})
             etree.SubElement(iu, "Unknown", index=str(v.index), dependencies=" ".join(map(str, deps)))
     return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8")
 

@@ -4,6 +4,12 @@
  * at once and held for `hold`, a fall waits for the hold to expire. The
  * decision is a function of the memory (setting, hold end), the input and
  * the time: outputs show it for the deflection just set, the step commits it.
+ *
+ * Model Exchange events: |z1 - z2| crossing the soft or the hard limit is a
+ * state event (two event indicators); the end of a hold, when a fall may be
+ * due, is a time event; with retrigger, the hold restarted while the target
+ * stays at the setting is a step event (the trial update after each
+ * integrator step moves the hold's end).
  */
 #include <math.h>
 #include "variables.h"
@@ -57,6 +63,18 @@ static fmi2Status before_substep(FmuInstance *m, double t, double *x) {
     return fmi2OK;
 }
 
+static double next_event_time(const FmuInstance *m) {
+    return m->discrete[D_level] > DamperSetting_soft ? m->discrete[D_hold_until] : HUGE_VAL;
+}
+
+static void event_indicators(FmuInstance *m, double t, const double *x, double *z) {
+    double d = fabs(m->r[R_suspension_deflection]);
+    (void)t;
+    (void)x;
+    z[Z_soft_limit_crossed] = d - m->r[R_soft_limit];
+    z[Z_hard_limit_crossed] = d - m->r[R_hard_limit];
+}
+
 static fmi2Status outputs(FmuInstance *m, double t, const double *x) {
     double memory[FMU_N_DISCRETE];
     (void)x;
@@ -70,4 +88,6 @@ static const FmuHooks model_hooks = {
     .start = start,
     .outputs = outputs,
     .before_substep = before_substep,
+    .next_event_time = next_event_time,
+    .event_indicators = event_indicators,
 };

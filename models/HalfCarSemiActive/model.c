@@ -7,7 +7,13 @@
  * coefficient follows it through the lag T_valve (eq 7.19). States (z1..z4,
  * z1'..z4', the Pade delay states, caf, car); the valves' memories are
  * discrete state.
+ *
+ * Model Exchange events, per valve as in QuarterCarSemiActive: a new demand
+ * is a step event, its acceptance T_threshold later a time event (the
+ * earlier of the two valves'); with T_valve = 0 the coefficient states jump
+ * to the accepted demands there.
  */
+#include <math.h>
 #include "variables.h"
 #include "half_car.h"
 #include "valve.h"
@@ -68,6 +74,12 @@ static fmi2Status before_substep(FmuInstance *m, double t, double *x) {
     return fmi2OK;
 }
 
+static double next_event_time(const FmuInstance *m) {
+    ValveSettings v = valve_settings(m);
+    return fmin(valve_next_acceptance(&v, m->discrete + D_front_accepted),
+                valve_next_acceptance(&v, m->discrete + D_rear_accepted));
+}
+
 static fmi2Status outputs(FmuInstance *m, double t, const double *x) {
     double dx[FMU_N_STATES], valves[FMU_N_DISCRETE];
     double *r = m->r;
@@ -94,4 +106,5 @@ static const FmuHooks model_hooks = {
     .derivatives = derivatives,
     .outputs = outputs,
     .before_substep = before_substep,
+    .next_event_time = next_event_time,
 };

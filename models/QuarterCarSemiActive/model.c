@@ -8,6 +8,11 @@
  * T_valve c' = C_accepted - c (c = C_accepted when T_valve = 0).
  * States (z1, z2, z1', z2', c); the valve's memory is discrete state. The
  * valve logic is models/common/valve.h, shared with the half car.
+ *
+ * Model Exchange events: a new demand is seen at a step event (the trial
+ * update after each integrator step finds it differs from the pending one);
+ * its acceptance T_threshold later is a time event (next_event_time); with
+ * T_valve = 0 the coefficient state jumps to the accepted demand there.
  */
 #include "variables.h"
 #include "quarter_car.h"
@@ -54,6 +59,11 @@ static fmi2Status before_substep(FmuInstance *m, double t, double *x) {
     return fmi2OK;
 }
 
+static double next_event_time(const FmuInstance *m) {
+    ValveSettings v = valve_settings(m);
+    return valve_next_acceptance(&v, m->discrete + D_accepted);
+}
+
 static fmi2Status outputs(FmuInstance *m, double t, const double *x) {
     double dx[FMU_N_STATES], valve[FMU_N_DISCRETE];
     double tyre = quarter_car_tyre_force(m, t, x);
@@ -73,4 +83,5 @@ static const FmuHooks model_hooks = {
     .derivatives = derivatives,
     .outputs = outputs,
     .before_substep = before_substep,
+    .next_event_time = next_event_time,
 };

@@ -11,6 +11,10 @@
  * with a 1e-9 relative tolerance on the time so a communication point that
  * names the step time by rounding sees the step); its velocities and all
  * output derivatives are 0 (the true derivative is a Dirac impulse).
+ *
+ * Model Exchange events: the step reaching each wheel is a time event
+ * (next_event_time); a generated or measured profile is continuous (linear
+ * between its samples) and has none.
  */
 #include <math.h>
 #include "variables.h"
@@ -36,9 +40,21 @@ static double needed_length(const FmuInstance *m) {
     return 262144.0 * r[R_ds];
 }
 
+/* Has the step reached, at time t, a wheel it reaches at t_step? */
+static int step_reached(double t, double t_step) { return t >= t_step - 1e-9 * fmax(1.0, fabs(t_step)); }
+
 /* The step's height at time t for a wheel it reaches at t_step. */
 static double step_height(const FmuInstance *m, double t, double t_step) {
-    return t >= t_step - 1e-9 * fmax(1.0, fabs(t_step)) ? m->r[R_step_height] : 0.0;
+    return step_reached(t, t_step) ? m->r[R_step_height] : 0.0;
+}
+
+/* The step's arrival at the next wheel it has not reached yet. */
+static double next_event_time(const FmuInstance *m) {
+    double front = m->r[R_step_time], rear = front + m->r[R_wheelbase] / m->r[R_V];
+    if (m->i[I_source] != RoadSource_step) return HUGE_VAL;
+    if (!step_reached(m->time, front)) return front;
+    if (!step_reached(m->time, rear)) return rear;
+    return HUGE_VAL;
 }
 
 static fmi2Status prepare(FmuInstance *m) {
@@ -152,4 +168,5 @@ static const FmuHooks model_hooks = {
     .release = release,
     .outputs = outputs,
     .output_derivative = output_derivative,
+    .next_event_time = next_event_time,
 };

@@ -13,6 +13,8 @@
 #ifndef VALVE_H
 #define VALVE_H
 
+#include <math.h>
+
 #if defined(__GNUC__)
 #define VALVE_API static __attribute__((unused))
 #else
@@ -64,6 +66,13 @@ VALVE_API double valve_start(const ValveSettings *v, double demand, double t, do
 /* The actual coefficient: the lagged state, or the accepted demand itself without a lag. */
 VALVE_API double valve_coefficient(const ValveSettings *v, double lagged, const double *memory) {
     return v->T_valve > 0.0 ? lagged : memory[VALVE_ACCEPTED];
+}
+
+/* When the pending demand will be accepted (a Model Exchange time event), or
+   HUGE_VAL when none is pending. */
+VALVE_API double valve_next_acceptance(const ValveSettings *v, const double *memory) {
+    if (memory[VALVE_PENDING] == memory[VALVE_ACCEPTED]) return HUGE_VAL;
+    return memory[VALVE_PENDING_SINCE] + v->T_threshold;
 }
 
 /* d c / dt of the lagged coefficient (0 without a lag). */

@@ -10,6 +10,15 @@
     do {                                      \
         if (!fmu_allowed(m, call, legal)) return fmi2Error; \
     } while (0)
+/* A call of one interface only (REQUIRE_CS, REQUIRE_ME). */
+#define REQUIRE_CS(call, legal)                 \
+    do {                                      \
+        if (!fmu_allowed_in(m, fmi2CoSimulation, call, legal)) return fmi2Error; \
+    } while (0)
+#define REQUIRE_ME(call, legal)                 \
+    do {                                      \
+        if (!fmu_allowed_in(m, fmi2ModelExchange, call, legal)) return fmi2Error; \
+    } while (0)
 #define REQUIRE_ARG(cond, call, what)                                     \
     do {                                                                  \
         if (!(cond)) return fmu_fail(m, "%s: %s must not be NULL", call, what); \
@@ -64,7 +73,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     REQUIRE("fmi2ExitInitializationMode", LEGAL_EXIT_INIT);
     status = fmu_initial_values(m, "fmi2ExitInitializationMode");
     if (status > fmi2Warning) return status;
-    m->state = FMU_STEP_COMPLETE;
+    m->state = m->interface == fmi2ModelExchange ? FMU_EVENT_MODE : FMU_STEP_COMPLETE;
     return status;
 }
 
@@ -267,7 +276,7 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                                        const fmi2Integer order[], const fmi2Real value[]) {
     INSTANCE(c);
-    REQUIRE("fmi2SetRealInputDerivatives", LEGAL_INPUT_DERIVATIVES);
+    REQUIRE_CS("fmi2SetRealInputDerivatives", LEGAL_INPUT_DERIVATIVES);
     REQUIRE_ARG(n == 0 || (vr && order && value), "fmi2SetRealInputDerivatives", "vr, order and value");
     for (size_t k = 0; k < n; k++) {
         const FmuVariable *v = fmu_variable(m, vr[k], FMU_REAL, "fmi2SetRealInputDerivatives");
@@ -289,7 +298,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
                                         const fmi2Integer order[], fmi2Real value[]) {
     fmi2Status status = fmi2OK;
     INSTANCE(c);
-    REQUIRE("fmi2GetRealOutputDerivatives", LEGAL_OUTPUT_DERIVATIVES);
+    REQUIRE_CS("fmi2GetRealOutputDerivatives", LEGAL_OUTPUT_DERIVATIVES);
     REQUIRE_ARG(n == 0 || (vr && order && value), "fmi2GetRealOutputDerivatives", "vr, order and value");
     for (size_t k = 0; k < n; k++) {
         const FmuVariable *v = fmu_variable(m, vr[k], FMU_REAL, "fmi2GetRealOutputDerivatives");
@@ -307,7 +316,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real tc, fmi2Real h, fmi2Boolean no_set_prior) {
     INSTANCE(c);
-    REQUIRE("fmi2DoStep", LEGAL_DO_STEP);
+    REQUIRE_CS("fmi2DoStep", LEGAL_DO_STEP);
     (void)no_set_prior;
     return fmu_do_step(m, tc, h);
 }
@@ -328,7 +337,7 @@ static fmi2Status fmu_discard(FmuInstance *m, const char *call, const char *why)
 
 static fmi2Status fmu_no_status(fmi2Component c, const char *call, const char *why) {
     INSTANCE(c);
-    REQUIRE(call, LEGAL_STATUS);
+    REQUIRE_CS(call, LEGAL_STATUS);
     return fmu_discard(m, call, why);
 }
 
@@ -340,7 +349,7 @@ fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *va
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
     INSTANCE(c);
-    REQUIRE("fmi2GetRealStatus", LEGAL_STATUS);
+    REQUIRE_CS("fmi2GetRealStatus", LEGAL_STATUS);
     REQUIRE_ARG(value, "fmi2GetRealStatus", "value");
     if (s != fmi2LastSuccessfulTime)
         return fmu_discard(m, "fmi2GetRealStatus", "only fmi2LastSuccessfulTime is provided");
@@ -356,7 +365,7 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Int
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
     INSTANCE(c);
-    REQUIRE("fmi2GetBooleanStatus", LEGAL_STATUS);
+    REQUIRE_CS("fmi2GetBooleanStatus", LEGAL_STATUS);
     REQUIRE_ARG(value, "fmi2GetBooleanStatus", "value");
     if (s != fmi2Terminated) return fmu_discard(m, "fmi2GetBooleanStatus", "only fmi2Terminated is provided");
     *value = fmi2False; /* the models never ask to end the simulation */
@@ -370,49 +379,74 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
 }
 
 /* ------------------------------------------------------------------ */
-/* Model Exchange entry points: exported because fmi2Functions.h       */
-/* declares them, refused because these FMUs are Co-Simulation only.   */
+/* Model Exchange entry points (FMI 2.0, section 3.2): the calling     */
+/* sequence checked here, the work in fmu_events.c.                    */
 
-static fmi2Status fmu_not_model_exchange(fmi2Component c, const char *call) {
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real t) {
     INSTANCE(c);
-    if (!m) return fmi2Error;
-    return fmu_fail(m, "%s: this FMU supports Co-Simulation only, not Model Exchange", call);
+    REQUIRE_ME("fmi2SetTime", LEGAL_SET_TIME);
+    if (!isfinite(t)) return fmu_fail(m, "fmi2SetTime: time = %g is not finite", t);
+    m->time = t;
+    m->outputs_stale = 1;
+    return fmi2OK;
 }
 
-fmi2Status fmi2EnterEventMode(fmi2Component c) { return fmu_not_model_exchange(c, "fmi2EnterEventMode"); }
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t n) {
+    INSTANCE(c);
+    REQUIRE_ME("fmi2SetContinuousStates", LEGAL_SET_STATES);
+    return fmu_set_continuous_states(m, x, n);
+}
+
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real dx[], size_t n) {
+    INSTANCE(c);
+    REQUIRE_ME("fmi2GetDerivatives", LEGAL_GET_STATES);
+    return fmu_get_derivatives(m, dx, n);
+}
+
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real z[], size_t n) {
+    INSTANCE(c);
+    REQUIRE_ME("fmi2GetEventIndicators", LEGAL_GET_STATES);
+    return fmu_get_event_indicators(m, z, n);
+}
+
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t n) {
+    INSTANCE(c);
+    REQUIRE_ME("fmi2GetContinuousStates", LEGAL_GET_STATES);
+    return fmu_get_continuous_states(m, x, n);
+}
+
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x[], size_t n) {
+    INSTANCE(c);
+    REQUIRE_ME("fmi2GetNominalsOfContinuousStates", LEGAL_NOMINALS);
+    return fmu_get_nominals(m, x, n);
+}
+
+fmi2Status fmi2EnterEventMode(fmi2Component c) {
+    INSTANCE(c);
+    REQUIRE_ME("fmi2EnterEventMode", LEGAL_ENTER_EVENT_MODE);
+    m->state = FMU_EVENT_MODE;
+    return fmi2OK;
+}
+
 fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info) {
-    (void)info;
-    return fmu_not_model_exchange(c, "fmi2NewDiscreteStates");
+    INSTANCE(c);
+    REQUIRE_ME("fmi2NewDiscreteStates", LEGAL_NEW_DISCRETE_STATES);
+    REQUIRE_ARG(info, "fmi2NewDiscreteStates", "eventInfo");
+    return fmu_new_discrete_states(m, info);
 }
+
 fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
-    return fmu_not_model_exchange(c, "fmi2EnterContinuousTimeMode");
+    INSTANCE(c);
+    REQUIRE_ME("fmi2EnterContinuousTimeMode", LEGAL_ENTER_CONTINUOUS_TIME_MODE);
+    m->state = FMU_CONTINUOUS_TIME_MODE;
+    return fmi2OK;
 }
+
 fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean no_set_prior, fmi2Boolean *enter_event,
                                        fmi2Boolean *terminate) {
-    (void)no_set_prior; (void)enter_event; (void)terminate;
-    return fmu_not_model_exchange(c, "fmi2CompletedIntegratorStep");
-}
-fmi2Status fmi2SetTime(fmi2Component c, fmi2Real t) {
-    (void)t;
-    return fmu_not_model_exchange(c, "fmi2SetTime");
-}
-fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t n) {
-    (void)x; (void)n;
-    return fmu_not_model_exchange(c, "fmi2SetContinuousStates");
-}
-fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real dx[], size_t n) {
-    (void)dx; (void)n;
-    return fmu_not_model_exchange(c, "fmi2GetDerivatives");
-}
-fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real z[], size_t n) {
-    (void)z; (void)n;
-    return fmu_not_model_exchange(c, "fmi2GetEventIndicators");
-}
-fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t n) {
-    (void)x; (void)n;
-    return fmu_not_model_exchange(c, "fmi2GetContinuousStates");
-}
-fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x[], size_t n) {
-    (void)x; (void)n;
-    return fmu_not_model_exchange(c, "fmi2GetNominalsOfContinuousStates");
+    INSTANCE(c);
+    (void)no_set_prior; /* nothing is kept for a rollback: the FMU state covers it */
+    REQUIRE_ME("fmi2CompletedIntegratorStep", LEGAL_COMPLETED_STEP);
+    REQUIRE_ARG(enter_event && terminate, "fmi2CompletedIntegratorStep", "enterEventMode and terminateSimulation");
+    return fmu_completed_integrator_step(m, enter_event, terminate);
 }

@@ -5,28 +5,47 @@
  */
 
 /* ------------------------------------------------------------------ */
-/* Which call is legal in which state (FMI 2.0, section 4.2.4).        */
+/* Which call is legal in which state (FMI 2.0, sections 3.2.3 for Model  */
+/* Exchange and 4.2.4 for Co-Simulation; the two share every state but    */
+/* StepComplete/StepFailed (CS) and EventMode/ContinuousTimeMode (ME)).   */
 
-#define ANY_STATE (FMU_INSTANTIATED | FMU_INITIALIZATION_MODE | FMU_STEP_COMPLETE | \
-                   FMU_STEP_FAILED | FMU_TERMINATED | FMU_ERROR)
+#define ANY_STATE (FMU_INSTANTIATED | FMU_INITIALIZATION_MODE | FMU_STEP_COMPLETE | FMU_STEP_FAILED | \
+                   FMU_EVENT_MODE | FMU_CONTINUOUS_TIME_MODE | FMU_TERMINATED | FMU_ERROR)
 #define AFTER_INIT_START (FMU_INITIALIZATION_MODE | FMU_STEP_COMPLETE | FMU_STEP_FAILED | \
-                          FMU_TERMINATED | FMU_ERROR)
+                          FMU_EVENT_MODE | FMU_CONTINUOUS_TIME_MODE | FMU_TERMINATED | FMU_ERROR)
 
 enum {
     LEGAL_SET_DEBUG_LOGGING = ANY_STATE,
     LEGAL_SETUP_EXPERIMENT = FMU_INSTANTIATED,
     LEGAL_ENTER_INIT = FMU_INSTANTIATED,
     LEGAL_EXIT_INIT = FMU_INITIALIZATION_MODE,
-    LEGAL_TERMINATE = FMU_STEP_COMPLETE | FMU_STEP_FAILED,
+    LEGAL_TERMINATE = FMU_STEP_COMPLETE | FMU_STEP_FAILED | FMU_EVENT_MODE | FMU_CONTINUOUS_TIME_MODE,
     LEGAL_RESET = ANY_STATE,
     LEGAL_GET = AFTER_INIT_START,
-    LEGAL_SET = FMU_INSTANTIATED | FMU_INITIALIZATION_MODE | FMU_STEP_COMPLETE,
+    LEGAL_SET = FMU_INSTANTIATED | FMU_INITIALIZATION_MODE | FMU_RUNNING, /* further restricted per variable */
     LEGAL_FMU_STATE = ANY_STATE,
     LEGAL_INPUT_DERIVATIVES = FMU_INSTANTIATED | FMU_INITIALIZATION_MODE | FMU_STEP_COMPLETE,
     LEGAL_OUTPUT_DERIVATIVES = FMU_STEP_COMPLETE | FMU_STEP_FAILED | FMU_TERMINATED | FMU_ERROR,
     LEGAL_DO_STEP = FMU_STEP_COMPLETE,
-    LEGAL_STATUS = FMU_STEP_COMPLETE | FMU_STEP_FAILED | FMU_TERMINATED
+    LEGAL_STATUS = FMU_STEP_COMPLETE | FMU_STEP_FAILED | FMU_TERMINATED,
+    /* Model Exchange only */
+    LEGAL_SET_TIME = FMU_EVENT_MODE | FMU_CONTINUOUS_TIME_MODE,
+    LEGAL_SET_STATES = FMU_CONTINUOUS_TIME_MODE,
+    LEGAL_GET_STATES = FMU_EVENT_MODE | FMU_CONTINUOUS_TIME_MODE | FMU_TERMINATED | FMU_ERROR,
+    LEGAL_NOMINALS = FMU_INSTANTIATED | LEGAL_GET_STATES,
+    LEGAL_ENTER_EVENT_MODE = FMU_EVENT_MODE | FMU_CONTINUOUS_TIME_MODE,
+    LEGAL_NEW_DISCRETE_STATES = FMU_EVENT_MODE,
+    LEGAL_ENTER_CONTINUOUS_TIME_MODE = FMU_EVENT_MODE,
+    LEGAL_COMPLETED_STEP = FMU_CONTINUOUS_TIME_MODE
 };
+
+/* The states an instance of each interface can be in. */
+#define CS_STATES (ANY_STATE & ~(FMU_EVENT_MODE | FMU_CONTINUOUS_TIME_MODE))
+#define ME_STATES (ANY_STATE & ~(FMU_STEP_COMPLETE | FMU_STEP_FAILED))
+
+static const char *fmu_interface_name(fmi2Type interface) {
+    return interface == fmi2ModelExchange ? "Model Exchange" : "Co-Simulation";
+}
 
 static const char *fmu_state_name(FmuLifecycle s) {
     switch (s) {
@@ -34,6 +53,8 @@ static const char *fmu_state_name(FmuLifecycle s) {
     case FMU_INITIALIZATION_MODE: return "InitializationMode";
     case FMU_STEP_COMPLETE: return "StepComplete";
     case FMU_STEP_FAILED: return "StepFailed";
+    case FMU_EVENT_MODE: return "EventMode";
+    case FMU_CONTINUOUS_TIME_MODE: return "ContinuousTimeMode";
     case FMU_TERMINATED: return "Terminated";
     case FMU_ERROR: return "Error";
     default: return "Fatal";
@@ -50,6 +71,18 @@ static int fmu_allowed(FmuInstance *m, const char *call, int legal_states) {
     }
     fmu_fail(m, "%s is not allowed in state %s", call, fmu_state_name(m->state));
     return 0;
+}
+
+/* An entry point of one interface only: refused, with a log line, in an
+   instance of the other, then checked as any call is. */
+static int fmu_allowed_in(FmuInstance *m, fmi2Type interface, const char *call, int legal_states) {
+    if (!m) return 0;
+    if (m->interface != interface) {
+        fmu_fail(m, "%s is a %s function, but this instance was instantiated for %s", call,
+                 fmu_interface_name(interface), fmu_interface_name(m->interface));
+        return 0;
+    }
+    return fmu_allowed(m, call, legal_states);
 }
 
 /* ------------------------------------------------------------------ */
@@ -82,6 +115,7 @@ static void fmu_free_instance(FmuInstance *m) {
     fmu_free(m, m->discrete);
     fmu_free(m, m->input_derivatives);
     fmu_free(m, m->work);
+    fmu_free(m, m->trial);
     fmu_free(m, m->name);
     m->cb.freeMemory(m);
 }
@@ -99,9 +133,9 @@ static FmuInstance *fmu_instantiate(fmi2String name, fmi2Type type, fmi2String g
                    "fmi2Instantiate: the instance name must not be empty");
         return NULL;
     }
-    if (type != fmi2CoSimulation) {
+    if (type != fmi2CoSimulation && type != fmi2ModelExchange) {
         cb->logger(cb->componentEnvironment, name, fmi2Error, "logStatusError",
-                   "fmi2Instantiate: this FMU supports Co-Simulation only, not Model Exchange");
+                   "fmi2Instantiate: fmuType must be fmi2ModelExchange (0) or fmi2CoSimulation (1)");
         return NULL;
     }
     if (!guid || strcmp(guid, md->guid) != 0) {
@@ -115,6 +149,7 @@ static FmuInstance *fmu_instantiate(fmi2String name, fmi2Type type, fmi2String g
         return NULL;
     }
     m->model = md;
+    m->interface = type;
     m->cb = *cb;
     m->logging_on = logging_on != fmi2False;
     m->name = fmu_strdup(m, name);
@@ -126,9 +161,11 @@ static FmuInstance *fmu_instantiate(fmi2String name, fmi2Type type, fmi2String g
     m->discrete = fmu_calloc(m, md->n_discrete, sizeof(double));
     m->input_derivatives = fmu_calloc(m, md->n_real * FMU_MAX_INPUT_DERIVATIVE_ORDER, sizeof(double));
     m->work = fmu_calloc(m, 5 * md->n_states, sizeof(double));
+    m->trial = fmu_calloc(m, md->n_discrete + md->n_states, sizeof(double));
     if (!m->name || (md->n_real && (!m->r || !m->input_derivatives)) || (md->n_integer && !m->i) ||
         (md->n_boolean && !m->b) || (md->n_string && !m->s) ||
-        (md->n_states && (!m->x || !m->work)) || (md->n_discrete && !m->discrete)) {
+        (md->n_states && (!m->x || !m->work)) || (md->n_discrete && !m->discrete) ||
+        (md->n_discrete + md->n_states && !m->trial)) {
         cb->logger(cb->componentEnvironment, name, fmi2Error, "logStatusError",
                    "fmi2Instantiate: out of memory");
         fmu_free_instance(m);

@@ -47,16 +47,16 @@ static fmi2Status fmu_nonfinite_states(FmuInstance *m, double tc, double h) {
    master, so every importer gets fmi2Error and a log line; it runs once per
    communication step on the few outputs the table bounds (`limit`), which
    costs a compare each, where a check per RK4 stage would cost four. */
-static fmi2Status fmu_check_limits(FmuInstance *m) {
+static fmi2Status fmu_check_limits(FmuInstance *m, const char *call) {
     const FmuModel *md = m->model;
     for (size_t k = 0; k < md->n_limits; k++) {
         const FmuVariable *v = &md->variables[md->limits[k].variable];
         const FmuVariable *p = &md->variables[md->limits[k].parameter];
         if (fabs(m->r[v->slot]) > m->r[p->slot])
-            return fmu_fail(m, "fmi2DoStep: '%s' = %.6g at t = %.9g s is beyond %s = %g: the response "
+            return fmu_fail(m, "%s: '%s' = %.6g at t = %.9g s is beyond %s = %g: the response "
                                "diverges (an unstable closed loop, or integrator_step too long for the parameters; "
                                "raise %s if such a value is physical)",
-                            v->name, m->r[v->slot], m->time, p->name, m->r[p->slot], p->name);
+                            call, v->name, m->r[v->slot], m->time, p->name, m->r[p->slot], p->name);
     }
     return fmi2OK;
 }
@@ -112,5 +112,5 @@ static fmi2Status fmu_do_step(FmuInstance *m, double tc, double h) {
     m->outputs_stale = 1;
     status = fmu_worst(status, fmu_update_outputs(m, "fmi2DoStep"));
     if (status > fmi2Warning) return status;
-    return fmu_worst(status, fmu_check_limits(m));
+    return fmu_worst(status, fmu_check_limits(m, "fmi2DoStep"));
 }

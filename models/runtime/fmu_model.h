@@ -1,6 +1,6 @@
 /*
- * The contract between the generic FMI 2.0 Co-Simulation layer (fmu_runtime.c
- * and its parts) and one model. A model supplies its physics as a few hooks;
+ * The contract between the generic FMI 2.0 layer (fmu_runtime.c and its
+ * parts: Co-Simulation and Model Exchange) and one model. A model supplies its physics as a few hooks;
  * its variable table is generated from the model's variables.toml (variables.h),
  * so nothing about a variable is written twice by hand.
  *
@@ -42,7 +42,8 @@ typedef struct {
     int parameter;            /* index in variables of the parameter bounding it */
 } FmuLimit;
 
-/* The instance lifecycle of FMI 2.0 Co-Simulation (one bit each, for masks). */
+/* The instance lifecycle of FMI 2.0 (one bit each, for masks): StepComplete and
+   StepFailed are Co-Simulation's, EventMode and ContinuousTimeMode Model Exchange's. */
 typedef enum {
     FMU_INSTANTIATED = 1 << 0,
     FMU_INITIALIZATION_MODE = 1 << 1,
@@ -50,8 +51,12 @@ typedef enum {
     FMU_STEP_FAILED = 1 << 3,
     FMU_TERMINATED = 1 << 4,
     FMU_ERROR = 1 << 5,
-    FMU_FATAL = 1 << 6
+    FMU_FATAL = 1 << 6,
+    FMU_EVENT_MODE = 1 << 7,
+    FMU_CONTINUOUS_TIME_MODE = 1 << 8
 } FmuLifecycle;
+/* Initialised and running: the values of parameters and inputs have been checked. */
+#define FMU_RUNNING (FMU_STEP_COMPLETE | FMU_EVENT_MODE | FMU_CONTINUOUS_TIME_MODE)
 
 typedef struct FmuInstance FmuInstance;
 
@@ -69,8 +74,19 @@ typedef struct FmuHooks {
     /* Write every output (and calculated variable) at time t from states x. */
     fmi2Status (*outputs)(FmuInstance *m, double t, const double *x);
     /* Optional: discrete updates at the start of each internal step, at time t
-       (valve logic that reacts to the inputs set at the communication point). */
+       (valve logic that reacts to the inputs set at the communication point).
+       Model Exchange runs it at each event (fmi2NewDiscreteStates), and on a
+       scratch copy after each integrator step, to ask for a step event when it
+       would change something. It must give the same result when run twice at
+       the same time with the same inputs. */
     fmi2Status (*before_substep)(FmuInstance *m, double t, double *x);
+    /* Optional (Model Exchange): the time of the next discrete change that
+       before_substep would make with unchanged inputs (a time event), or
+       HUGE_VAL when none is due. */
+    double (*next_event_time)(const FmuInstance *m);
+    /* Optional (Model Exchange): the model's n_event_indicators at time t and
+       states x; a sign change is a state event. */
+    void (*event_indicators)(FmuInstance *m, double t, const double *x, double *z);
     /* Optional: d^order/dt^order of the Real output in `slot` at the current time. */
     fmi2Status (*output_derivative)(FmuInstance *m, int slot, int order, double *value);
 } FmuHooks;
@@ -86,6 +102,9 @@ typedef struct {
     size_t n_states;          /* continuous states integrated by the runtime */
     size_t n_discrete;        /* model memory that belongs to the FMU state */
     int integrator_step_slot; /* Real slot of the integrator step, -1 when n_states == 0 */
+    const int *state_slots;   /* Real slot of each state's variable and of its derivative's; */
+    const int *derivative_slots; /* NULL when n_states == 0 */
+    size_t n_event_indicators;
     int max_output_derivative_order;
     const struct FmuHooks *hooks;
     const FmuLimit *limits;   /* checked after every step; NULL when n_limits == 0 */
@@ -94,6 +113,7 @@ typedef struct {
 
 struct FmuInstance {
     const FmuModel *model;
+    fmi2Type interface;       /* fmi2CoSimulation or fmi2ModelExchange, from fmi2Instantiate */
     fmi2CallbackFunctions cb;
     char *name;
     int logging_on;
@@ -110,6 +130,7 @@ struct FmuInstance {
     double *discrete;         /* model memory saved with the FMU state */
     double *input_derivatives;/* [slot][order-1] for Real inputs */
     double *work;             /* integrator workspace, 5 * n_states */
+    double *trial;            /* n_discrete + n_states: a trial discrete update (Model Exchange step events) */
 
     int outputs_stale;        /* inputs or states changed since outputs were computed */
     void *model_data;         /* what prepare built; not part of the FMU state */

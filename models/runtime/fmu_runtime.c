@@ -1,5 +1,5 @@
 /*
- * The FMI 2.0 Co-Simulation layer, written once for every model.
+ * The FMI 2.0 layer (Co-Simulation and Model Exchange), written once for every model.
  *
  * Included last into each FMU's single translation unit (fmu.c), after the
  * model's variable table and physics, so that nothing but the fmi2 functions
@@ -20,5 +20,6 @@
 #include "fmu_evaluation.c"   /* inputs inside a step, outputs on demand, initial values */
 #include "fmu_instance.c"     /* the calling-sequence table, instantiation, reset, release */
 #include "fmu_integrator.c"   /* one communication step: RK4, divergence checks */
+#include "fmu_events.c"       /* Model Exchange: events, the state vector in and out */
 #include "fmu_state.c"        /* the FMU state as a byte image */
 #include "fmu_api.c"          /* the fmi2 entry points */

@@ -110,7 +110,7 @@ static fmi2Status fmu_state_check_values(FmuInstance *m, const FmuStateHeader *h
     const unsigned char *reals = q, *derivs = reals + md->n_real * sizeof(double);
     const unsigned char *states = derivs + md->n_real * FMU_MAX_INPUT_DERIVATIVE_ORDER * sizeof(double);
     const unsigned char *ints = states + (md->n_states + md->n_discrete) * sizeof(double);
-    int initialised = (hd->lifecycle & (FMU_STEP_COMPLETE | FMU_STEP_FAILED | FMU_TERMINATED)) != 0;
+    int initialised = (hd->lifecycle & (FMU_RUNNING | FMU_STEP_FAILED | FMU_TERMINATED)) != 0;
     if (!isfinite(hd->start_time) || !isfinite(hd->time) || hd->stop_time_defined > 1 || hd->outputs_stale > 1 ||
         (hd->stop_time_defined && !(hd->stop_time >= hd->start_time)))
         return fmu_fail(m, "%s: the state's times or flags are invalid (start %g, time %g, stop %g)", call,
@@ -179,10 +179,13 @@ static fmi2Status fmu_state_read(FmuInstance *m, const unsigned char *p, size_t 
         if (w != end) return fmu_fail(m, "%s: the state has trailing bytes", call);
     }
     switch (hd.lifecycle) {
-    case FMU_INSTANTIATED: case FMU_INITIALIZATION_MODE: case FMU_STEP_COMPLETE:
-    case FMU_STEP_FAILED: case FMU_TERMINATED: case FMU_ERROR: break;
+    case FMU_INSTANTIATED: case FMU_INITIALIZATION_MODE: case FMU_STEP_COMPLETE: case FMU_STEP_FAILED:
+    case FMU_EVENT_MODE: case FMU_CONTINUOUS_TIME_MODE: case FMU_TERMINATED: case FMU_ERROR: break;
     default: return fmu_fail(m, "%s: the state has an unknown lifecycle %u", call, (unsigned)hd.lifecycle);
     }
+    if (!(hd.lifecycle & (m->interface == fmi2ModelExchange ? ME_STATES : CS_STATES)))
+        return fmu_fail(m, "%s: the state was saved in state %s, which a %s instance never is", call,
+                        fmu_state_name((FmuLifecycle)hd.lifecycle), fmu_interface_name(m->interface));
     if (fmu_state_check_values(m, &hd, q, call) > fmi2Warning) return fmi2Error;
     q = fmu_get(q, m->r, md->n_real * sizeof(double));
     q = fmu_get(q, m->input_derivatives, md->n_real * FMU_MAX_INPUT_DERIVATIVE_ORDER * sizeof(double));
@@ -216,7 +219,7 @@ static fmi2Status fmu_state_read(FmuInstance *m, const unsigned char *p, size_t 
     m->time = hd.time;
     m->stop_time = hd.stop_time;
     /* Derived data follows the restored parameters. */
-    if (m->state & (FMU_STEP_COMPLETE | FMU_STEP_FAILED | FMU_TERMINATED)) return fmu_prepare(m, call);
+    if (m->state & (FMU_RUNNING | FMU_STEP_FAILED | FMU_TERMINATED)) return fmu_prepare(m, call);
     fmu_release(m);
     return fmi2OK;
 }

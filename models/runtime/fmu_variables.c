@@ -31,9 +31,15 @@ static void fmu_apply_start_values(FmuInstance *m) {
 }
 
 /* A value may be set when the variable is a parameter or an input, and after
-   initialisation only when it is an input or a tunable parameter. */
+   initialisation only when it is an input or a tunable parameter; in Model
+   Exchange's Continuous-Time Mode only a continuous input (anything else
+   changes at an event, in Event Mode). */
 static int fmu_settable(FmuInstance *m, const FmuVariable *v, const char *call) {
-    int initialised = m->state == FMU_STEP_COMPLETE;
+    int initialised = (m->state & FMU_RUNNING) != 0;
+    if (m->state == FMU_CONTINUOUS_TIME_MODE && !(v->causality == FMU_INPUT && v->variability == FMU_CONTINUOUS)) {
+        fmu_fail(m, "%s: variable '%s' can be set in Event Mode, not in Continuous-Time Mode", call, v->name);
+        return 0;
+    }
     if (v->causality == FMU_INPUT) return 1;
     if (v->causality == FMU_PARAMETER && v->variability != FMU_CONSTANT &&
         (!initialised || v->variability == FMU_TUNABLE))
@@ -46,7 +52,7 @@ static int fmu_settable(FmuInstance *m, const FmuVariable *v, const char *call) 
 /* After initialisation nothing checks a tunable parameter again: check it
    when it is set. */
 static int fmu_tunable_ok(FmuInstance *m, const FmuVariable *v, double value, const char *call) {
-    if (m->state != FMU_STEP_COMPLETE || v->causality != FMU_PARAMETER) return 1;
+    if (!(m->state & FMU_RUNNING) || v->causality != FMU_PARAMETER) return 1;
     if (!isfinite(value) || (v->has_min && value < v->min) || (v->has_max && value > v->max) ||
         (v->slot == m->model->integrator_step_slot && v->type == FMU_REAL && !(value > 0.0))) {
         fmu_fail(m, "%s: tunable parameter '%s' = %.17g is not finite or outside [%.17g, %.17g]", call, v->name, value,

@@ -891,7 +891,7 @@ static void instantiate_wrong(Ctx *x) {
         break;
     case 4: name = NULL; what = "NULL name"; break;
     case 5: name = ""; what = "empty name"; break;
-    case 6: type = fmi2ModelExchange; what = "Model Exchange"; break;
+    case 6: type = (fmi2Type)(-1 - (int)rnd(100)); what = "negative type"; break;
     case 7: type = (fmi2Type)(2 + rnd(100)); what = "type out of range"; break;
     case 8: cbp = NULL; what = "NULL callbacks"; expect_log = 0; break;
     case 9: cb.logger = NULL; what = "NULL logger"; expect_log = 0; break;
