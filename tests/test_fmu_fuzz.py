@@ -64,7 +64,9 @@ def describe(folder: Path, library: Path) -> Path:
     cs = md.find("CoSimulation")
     lines = [f"name {cs.get('modelIdentifier')}", f"guid {md.get('guid')}", f"lib {library}",
              f"maxorder {cs.get('maxOutputDerivativeOrder', '0')}",
-             f"interp {1 if cs.get('canInterpolateInputs') == 'true' else 0}"]
+             f"interp {1 if cs.get('canInterpolateInputs') == 'true' else 0}",
+             f"states {len(md.findall('ModelStructure/Derivatives/Unknown'))}",
+             f"indicators {md.get('numberOfEventIndicators', '0')}"]
     for cat in md.iterfind("LogCategories/Category"):
         lines.append(f"category {cat.get('name')}")
     enum_range = {}
@@ -161,6 +163,9 @@ def test_fuzz_every_fmu_under_asan_and_ubsan(sanitized, tmp_path, capsys):
     assert sorted(lines) == sorted(MODEL_NAMES), res.stdout
     for name, line in lines.items():
         assert " crashes=0" in line and " violations=0 " in line, line
+        # Model Exchange sequences reached continuous time and events, not only refusals
+        me = dict(re.findall(r" (me_\w+)=(\d+)", line))
+        assert int(me["me_calls"]) > 0 and int(me["me_steps"]) > 0 and int(me["me_events"]) > 0, line
     total = re.search(r"^total fmus=(\d+) calls=(\d+) ok=(\d+) refusals=(\d+) violations=(\d+) crashes=(\d+)$",
                       res.stdout, re.M)
     assert total, res.stdout

@@ -1,21 +1,23 @@
 /*
- * FMI 2.0 Co-Simulation fuzz and simulation driver for every FMU of the project,
+ * FMI 2.0 Co-Simulation and Model Exchange fuzz and simulation driver for every FMU of the project,
  * driven by tests/test_fmu_fuzz.py (fuzz mode, built with ASan + UBSan) and
  * tests/test_fmu_valgrind.py (simulate mode, built plain -g -O1, run under
  * valgrind memcheck).
  *
  *   fmu_fuzz_harness fuzz SEED CALLS JOBS DESC...   random legal and illegal call
- *       sequences, CALLS FMI calls per FMU; each FMU in a forked child, JOBS at a
- *       time. Prints one line per FMU, then a total line:
+ *       sequences, CALLS FMI calls per FMU (the last quarter on Model Exchange
+ *       instances); each FMU in a forked child, JOBS at a time. Prints one line per FMU, then a total line:
  *         fmu NAME calls=N ok=N warning=N discard=N error=N refusals=N violations=N crashes=0
  *         total fmus=N calls=N ok=N refusals=N violations=N crashes=N
  *       exit status 0 only when every child exited 0 (no violation, no crash).
  *   fmu_fuzz_harness simulate DESC                  one full, valid life cycle of
- *       the FMU (two instances, steps, get/set/serialise state, reset, terminate),
+ *       the FMU (two instances, steps, get/set/serialise state, reset, terminate;
+ *       then a Model Exchange instance integrated with explicit Euler),
  *       checking results; prints "simulate NAME calls=N ok" and exits 0.
  *
  * DESC is a description file written by the test from the FMU's modelDescription.xml:
  *   name NAME / guid GUID / lib PATH / maxorder N / interp 0|1 / category NAME
+ *   states NX / indicators NZ (Model Exchange: continuous states, event indicators)
  *   var VR KIND CAUSALITY VARIABILITY HASMIN MIN HASMAX MAX START NAME
  * KIND is R, I (Integer and Enumeration), B or S. Nothing here knows any model:
  * the only name the harness relies on is the runtime's convention that a model
@@ -80,6 +82,7 @@ typedef struct {
 typedef struct {
     char name[96], guid[128], lib[4096];
     int max_order, interp;
+    int n_states, n_indicators; /* Model Exchange: numberOfContinuousStates, numberOfEventIndicators */
     char categories[16][64];
     int n_categories;
     Var *vars;
@@ -204,6 +207,8 @@ static void load_description(Fmu *f, const char *path) {
             else if (!strcmp(key, "lib")) copy_text(f->lib, sizeof f->lib, a);
             else if (!strcmp(key, "maxorder")) f->max_order = atoi(a);
             else if (!strcmp(key, "interp")) f->interp = atoi(a);
+            else if (!strcmp(key, "states")) f->n_states = atoi(a);
+            else if (!strcmp(key, "indicators")) f->n_indicators = atoi(a);
             else if (!strcmp(key, "category") && f->n_categories < 16)
                 copy_text(f->categories[f->n_categories++], 64, a);
         }
@@ -422,6 +427,7 @@ static TraceEntry *trace_add(const char *call, int inst, double a, double b, lon
 static struct {
     unsigned long calls, ok, warning, discard, error, fatal, pending, null_instance, violations;
     unsigned long steps, twins, restores;
+    unsigned long me_calls, me_steps, me_events; /* Model Exchange: calls, completed integrator steps, event updates */
 } g_stats;
 
 static void violation(const char *fmt, ...) {
@@ -441,7 +447,7 @@ static void violation(const char *fmt, ...) {
 /* ------------------------------------------------------------------ */
 /* Instances and their shadow of the FMI state machine.                */
 
-enum { S_UNKNOWN = 0, S_INST = 1, S_INIT = 2, S_STEP = 4, S_TERM = 8, S_ERR = 16 };
+enum { S_UNKNOWN = 0, S_INST = 1, S_INIT = 2, S_STEP = 4, S_TERM = 8, S_ERR = 16, S_EVENT = 32, S_CT = 64 };
 #define S_ANY (S_INST | S_INIT | S_STEP | S_TERM | S_ERR)
 
 /* The standard's table (FMI 2.0, 4.2.4) as this harness reads it; the
@@ -839,8 +845,8 @@ static void drop_inst(Inst *in) {
     free(in);
 }
 
-/* Instantiate with good arguments; NULL if the FMU refused. */
-static Inst *instantiate(Ctx *x, int fmu_index, int chaos, unsigned fail_alloc) {
+/* Instantiate with good arguments for the interface `type`; NULL if the FMU refused. */
+static Inst *instantiate_as(Ctx *x, int fmu_index, int chaos, unsigned fail_alloc, fmi2Type type) {
     const Fmu *f = &x->fmus[fmu_index];
     Inst *in = new_inst(x, fmu_index, chaos);
     fmi2Status st;
@@ -850,7 +856,7 @@ static Inst *instantiate(Ctx *x, int fmu_index, int chaos, unsigned fail_alloc) 
     {
         TraceEntry *e = trace_add("fmi2Instantiate", in->id, logging, 0, 0, "valid");
         begin(f, in);
-        in->c = f->Instantiate(in->env.name, fmi2CoSimulation, f->guid, chance(500) ? "file:///tmp" : NULL, &in->cb,
+        in->c = f->Instantiate(in->env.name, type, f->guid, chance(500) ? "file:///tmp" : NULL, &in->cb,
                                fmi2False, logging ? fmi2True : fmi2False);
         st = in->c ? fmi2OK : fmi2Error;
         e->status = (int)st;
@@ -866,6 +872,10 @@ static Inst *instantiate(Ctx *x, int fmu_index, int chaos, unsigned fail_alloc) 
         return NULL;
     }
     return in;
+}
+
+static Inst *instantiate(Ctx *x, int fmu_index, int chaos, unsigned fail_alloc) {
+    return instantiate_as(x, fmu_index, chaos, fail_alloc, fmi2CoSimulation);
 }
 
 /* Instantiate with one wrong argument: must return NULL. */
@@ -1995,6 +2005,315 @@ static void write_file(const char *path, const char *text) {
 }
 
 /* Fuzz one FMU for `budget` calls; returns the exit status of the child. */
+/* ------------------------------------------------------------------ */
+/* Model Exchange: random legal and illegal calling sequences on       */
+/* instances made with fmi2ModelExchange, against the standard's table  */
+/* (FMI 2.0, 3.2.3) as this harness reads it.                          */
+
+enum {
+    LM_SETUP = S_INST,
+    LM_ENTER_INIT = S_INST,
+    LM_EXIT_INIT = S_INIT,
+    LM_GET = S_INIT | S_EVENT | S_CT | S_TERM | S_ERR,
+    LM_SET_INPUT = S_INST | S_INIT | S_EVENT | S_CT, /* a continuous input */
+    LM_SET_TIME = S_EVENT | S_CT,
+    LM_SET_STATES = S_CT,
+    LM_GET_STATES = S_EVENT | S_CT | S_TERM | S_ERR, /* derivatives, indicators, states */
+    LM_NOMINALS = S_INST | S_EVENT | S_CT | S_TERM | S_ERR,
+    LM_ENTER_EVENT = S_EVENT | S_CT,
+    LM_NEW_DISCRETE = S_EVENT,
+    LM_ENTER_CT = S_EVENT,
+    LM_COMPLETED = S_CT,
+    LM_TERMINATE = S_EVENT | S_CT,
+    LM_ANY = S_INST | S_INIT | S_EVENT | S_CT | S_TERM | S_ERR
+};
+
+/* A legal call with valid arguments must succeed; an illegal one must be refused.
+   `before`: the shadow state before the call (end() has moved it to S_ERR on fmi2Error). */
+static void me_expect(Inst *in, int before, const char *call, fmi2Status st, int legal, int valid, int next_state) {
+    if (before == S_UNKNOWN) return;
+    if (!(before & legal) || !valid) {
+        if (st != fmi2Error)
+            violation("%s (state %d, %s) returned %d, not fmi2Error", call, before,
+                      valid ? "not allowed there" : "invalid arguments", (int)st);
+        in->sh.lifecycle = S_ERR;
+        return;
+    }
+    if (st > fmi2Warning && g_alloc_refused) { /* out of memory (the allocator's cap): refused, with a line */
+        in->sh.lifecycle = S_ERR;
+        return;
+    }
+    if (st > fmi2Warning) {
+        violation("%s, legal in state %d with valid arguments, returned %d", call, before, (int)st);
+        in->sh.lifecycle = S_UNKNOWN;
+        return;
+    }
+    if (next_state) in->sh.lifecycle = next_state;
+}
+
+static int me_finite(const fmi2Real *v, size_t n) {
+    for (size_t k = 0; k < n; k++)
+        if (!isfinite(v[k])) return 0;
+    return 1;
+}
+
+/* A vector length for an ME call: mostly the model's, sometimes not; the array sometimes NULL. */
+static size_t me_length(size_t n, int *valid, int *null_array) {
+    size_t len = n;
+    *null_array = chance(60) && n > 0;
+    if (chance(80)) len = n + 1 + rnd(3);
+    else if (chance(40) && n > 0) len = n - 1;
+    *valid = len == n && !*null_array;
+    return len;
+}
+
+static void act_me_few(Ctx *x, Inst *in);
+
+/* Mostly the calls an importer makes next in the instance's state (so that sequences reach
+   Continuous-Time Mode and events), the case numbers of me_act. */
+static unsigned me_orderly(const Inst *in) {
+    static const unsigned instantiated[] = {0, 1, 1, 17}, initialising[] = {2, 2, 16, 17},
+                          event[] = {4, 4, 6, 6, 16, 17, 9, 21},
+                          continuous[] = {9, 10, 12, 12, 14, 7, 7, 16, 17, 9, 10, 12, 7, 3, 19, 21},
+                          finished[] = {20, 20, 15, 16};
+#define PICK(a) a[rnd(sizeof a / sizeof a[0])]
+    switch (in->sh.lifecycle) {
+    case S_INST: return in->sh.stop_defined ? PICK(instantiated) : 0; /* a stop time bounds the road to generate */
+    case S_INIT: return PICK(initialising);
+    case S_EVENT: return PICK(event);
+    case S_CT: return PICK(continuous);
+    default: return PICK(finished);
+    }
+#undef PICK
+}
+
+static void me_act(Ctx *x, Inst *in) {
+    const Fmu *f = in->fmu;
+    fmi2Real buf[64], more[64];
+    fmi2Status st;
+    int valid = 1, null_array = 0;
+    const char *name;
+    int before = in->sh.lifecycle;
+/* me_expect with the state before this call, then the state before the next one */
+#define ME_EXPECT(...) (me_expect(in, before, __VA_ARGS__), before = in->sh.lifecycle)
+    switch (in->chaos ? rnd(22) : me_orderly(in)) {
+    case 0:
+        name = "fmi2SetupExperiment";
+        st = CALL(in, name, "", 0, 0, 0, f->SetupExperiment(in->c, fmi2False, 0.0, 0.0, fmi2True, 5.0));
+        if (st <= fmi2Warning) in->sh.stop_defined = 1;
+        ME_EXPECT(name, st, LM_SETUP, 1, 0);
+        break;
+    case 1:
+        name = "fmi2EnterInitializationMode";
+        st = CALL(in, name, "", 0, 0, 0, f->EnterInitializationMode(in->c));
+        ME_EXPECT(name, st, LM_ENTER_INIT, 1, S_INIT);
+        break;
+    case 2:
+        name = "fmi2ExitInitializationMode";
+        st = CALL(in, name, "", 0, 0, 0, f->ExitInitializationMode(in->c));
+        ME_EXPECT(name, st, LM_EXIT_INIT, 1, S_EVENT);
+        break;
+    case 3:
+        name = "fmi2EnterEventMode";
+        st = CALL(in, name, "", 0, 0, 0, f->EnterEventMode(in->c));
+        ME_EXPECT(name, st, LM_ENTER_EVENT, 1, S_EVENT);
+        break;
+    case 4: case 5: {
+        fmi2EventInfo info;
+        int give = !chance(80);
+        memset(&info, 0xA5, sizeof info);
+        name = "fmi2NewDiscreteStates";
+        st = CALL(in, name, give ? "" : "NULL info", 0, 0, 0, f->NewDiscreteStates(in->c, give ? &info : NULL));
+        if (st <= fmi2Warning && give) g_stats.me_events++;
+        if (st <= fmi2Warning && give &&
+            ((unsigned)info.newDiscreteStatesNeeded > 1 || (unsigned)info.terminateSimulation > 1 ||
+             (unsigned)info.nominalsOfContinuousStatesChanged > 1 || (unsigned)info.valuesOfContinuousStatesChanged > 1 ||
+             (unsigned)info.nextEventTimeDefined > 1 || (info.nextEventTimeDefined && !isfinite(info.nextEventTime))))
+            violation("fmi2NewDiscreteStates filled fmi2EventInfo with values that are not fmi2Boolean or a finite time");
+        ME_EXPECT(name, st, LM_NEW_DISCRETE, give, 0);
+        break;
+    }
+    case 6:
+        name = "fmi2EnterContinuousTimeMode";
+        st = CALL(in, name, "", 0, 0, 0, f->EnterContinuousTimeMode(in->c));
+        ME_EXPECT(name, st, LM_ENTER_CT, 1, S_CT);
+        break;
+    case 7: case 8: {
+        fmi2Boolean enter = 7, term = 7;
+        int give = !chance(80);
+        name = "fmi2CompletedIntegratorStep";
+        st = CALL(in, name, give ? "" : "NULL flags", 0, 0, 0,
+                  f->CompletedIntegratorStep(in->c, fmi2True, give || chance(500) ? &enter : NULL, give ? &term : NULL));
+        if (st <= fmi2Warning && give) g_stats.me_steps++;
+        if (st <= fmi2Warning && give && ((unsigned)enter > 1 || (unsigned)term > 1))
+            violation("fmi2CompletedIntegratorStep returned flags that are not fmi2Boolean");
+        ME_EXPECT(name, st, LM_COMPLETED, give, 0);
+        break;
+    }
+    case 9: {
+        double t = chance(60) ? (chance(500) ? NAN : INFINITY) : in->sh.time + 1e-3 * rnd_unit();
+        name = "fmi2SetTime";
+        st = CALL(in, name, "", t, 0, 0, f->SetTime(in->c, t));
+        if (st <= fmi2Warning) in->sh.time = t;
+        ME_EXPECT(name, st, LM_SET_TIME, isfinite(t), 0);
+        break;
+    }
+    case 10: case 11: { /* states: read, move a little, write back (sometimes wrong) */
+        size_t nx = (size_t)f->n_states, n;
+        int bad_value = chance(50) && nx > 0;
+        if (in->sh.lifecycle & LM_GET_STATES) {
+            st = CALL(in, "fmi2GetContinuousStates", "", 0, 0, nx, f->GetContinuousStates(in->c, buf, nx));
+            ME_EXPECT("fmi2GetContinuousStates", st, LM_GET_STATES, 1, 0);
+        } else {
+            for (size_t k = 0; k < nx; k++) buf[k] = 0.0;
+        }
+        for (size_t k = 0; k < nx; k++) buf[k] += 1e-4 * (rnd_unit() - 0.5);
+        if (bad_value) buf[rnd((unsigned)nx)] = chance(500) ? NAN : -INFINITY;
+        n = me_length(nx, &valid, &null_array);
+        name = "fmi2SetContinuousStates";
+        st = CALL(in, name, "", 0, 0, n, f->SetContinuousStates(in->c, null_array ? NULL : buf, n));
+        ME_EXPECT(name, st, LM_SET_STATES, valid && !bad_value, 0);
+        break;
+    }
+    case 12: case 13: {
+        size_t nx = (size_t)f->n_states, n = me_length(nx, &valid, &null_array);
+        name = "fmi2GetDerivatives";
+        st = CALL(in, name, "", 0, 0, n, f->GetDerivatives(in->c, null_array ? NULL : buf, n));
+        if (st <= fmi2Warning && valid && !me_finite(buf, nx)) violation("fmi2GetDerivatives returned a non-finite value");
+        ME_EXPECT(name, st, LM_GET_STATES, valid, 0);
+        break;
+    }
+    case 14: {
+        size_t nz = (size_t)f->n_indicators, n = me_length(nz, &valid, &null_array);
+        name = "fmi2GetEventIndicators";
+        st = CALL(in, name, "", 0, 0, n, f->GetEventIndicators(in->c, null_array ? NULL : buf, n));
+        if (st <= fmi2Warning && valid && !me_finite(buf, nz)) violation("fmi2GetEventIndicators returned a non-finite value");
+        ME_EXPECT(name, st, LM_GET_STATES, valid, 0);
+        break;
+    }
+    case 15: {
+        size_t nx = (size_t)f->n_states, n = me_length(nx, &valid, &null_array);
+        int nominals = chance(500);
+        name = nominals ? "fmi2GetNominalsOfContinuousStates" : "fmi2GetContinuousStates";
+        st = CALL(in, name, "", 0, 0, n, nominals ? f->GetNominalsOfContinuousStates(in->c, null_array ? NULL : buf, n)
+                                                  : f->GetContinuousStates(in->c, null_array ? NULL : buf, n));
+        if (st <= fmi2Warning && valid && nominals)
+            for (size_t k = 0; k < nx; k++)
+                if (!(buf[k] > 0.0) || !isfinite(buf[k])) violation("fmi2GetNominalsOfContinuousStates: %g", buf[k]);
+        ME_EXPECT(name, st, nominals ? LM_NOMINALS : LM_GET_STATES, valid, 0);
+        break;
+    }
+    case 16: { /* every Real output, finite once running */
+        int idx[512], n = vars_of(f, 'R', idx, is_output);
+        fmi2ValueReference vr[512];
+        for (int k = 0; k < n; k++) vr[k] = f->vars[idx[k]].vr;
+        name = "fmi2GetReal";
+        st = CALL(in, name, "outputs", 0, 0, n, f->GetReal(in->c, vr, (size_t)n, more));
+        if (st <= fmi2Warning && (in->sh.lifecycle & (S_EVENT | S_CT)) && !me_finite(more, (size_t)n))
+            violation("fmi2GetReal in Model Exchange returned a non-finite output");
+        /* an output may fail to compute only in the error state, where getters are not checked */
+        if (in->sh.lifecycle != S_ERR) ME_EXPECT(name, st, LM_GET, 1, 0);
+        break;
+    }
+    case 17: { /* the continuous Real inputs, small values */
+        int idx[512], n = vars_of(f, 'R', idx, is_real_input);
+        fmi2ValueReference vr[512];
+        for (int k = 0; k < n && k < 64; k++) {
+            vr[k] = f->vars[idx[k]].vr;
+            more[k] = 1e-2 * sin(7.0 * in->sh.time + k) + (f->vars[idx[k]].has_min ? fmax(f->vars[idx[k]].min, 0.0) : 0.0);
+        }
+        if (n > 64) n = 64;
+        name = "fmi2SetReal";
+        st = CALL(in, name, "inputs", 0, 0, n, f->SetReal(in->c, vr, (size_t)n, more));
+        ME_EXPECT(name, st, LM_SET_INPUT, 1, 0);
+        break;
+    }
+    case 18: { /* Co-Simulation functions on a Model Exchange instance */
+        fmi2Real v = 0.0, d = 1.0;
+        fmi2Integer order = 1;
+        int idx[512], n = vars_of(f, 'R', idx, is_real_input);
+        fmi2ValueReference vr = n ? f->vars[idx[0]].vr : 0;
+        switch (rnd(4)) {
+        case 0: name = "fmi2DoStep"; st = CALL(in, name, "", 0, 1e-3, 0, f->DoStep(in->c, in->sh.time, 1e-3, fmi2True)); break;
+        case 1: name = "fmi2SetRealInputDerivatives";
+            st = CALL(in, name, "", 0, 0, 1, f->SetRealInputDerivatives(in->c, &vr, 1, &order, &d)); break;
+        case 2: name = "fmi2GetRealOutputDerivatives";
+            st = CALL(in, name, "", 0, 0, 1, f->GetRealOutputDerivatives(in->c, &vr, 1, &order, &v)); break;
+        default: name = "fmi2GetRealStatus"; st = CALL(in, name, "", 0, 0, 0, f->GetRealStatus(in->c, fmi2LastSuccessfulTime, &v)); break;
+        }
+        ME_EXPECT(name, st, LM_ANY, 0, 0);
+        break;
+    }
+    case 19:
+        name = "fmi2Terminate";
+        st = CALL(in, name, "", 0, 0, 0, f->Terminate(in->c));
+        ME_EXPECT(name, st, LM_TERMINATE, 1, S_TERM);
+        break;
+    case 20:
+        name = "fmi2Reset";
+        st = CALL(in, name, "", 0, 0, 0, f->Reset(in->c));
+        ME_EXPECT(name, st, LM_ANY, 1, S_INST);
+        in->sh.time = 0.0;
+        in->sh.stop_defined = 0;
+        break;
+    default: { /* the FMU state: save, restore (the lifecycle comes back with it), free */
+        fmi2FMUstate saved = NULL;
+        int lifecycle = before;
+        double t = in->sh.time;
+        st = CALL(in, "fmi2GetFMUstate", "", 0, 0, 0, f->GetFMUstate(in->c, &saved));
+        ME_EXPECT("fmi2GetFMUstate", st, LM_ANY, 1, 0);
+        if (st > fmi2Warning) break;
+        if (chance(500)) act_me_few(x, in);
+        before = in->sh.lifecycle;
+        st = CALL(in, "fmi2SetFMUstate", "", 0, 0, 0, f->SetFMUstate(in->c, saved));
+        ME_EXPECT("fmi2SetFMUstate", st, LM_ANY, 1, lifecycle);
+        in->sh.time = t;
+        st = CALL(in, "fmi2FreeFMUstate", "", 0, 0, 0, f->FreeFMUstate(in->c, &saved));
+        ME_EXPECT("fmi2FreeFMUstate", st, LM_ANY, 1, 0);
+        g_stats.restores++;
+        break;
+    }
+    }
+}
+#undef ME_EXPECT
+
+/* A few calls between saving and restoring a state (they may save and restore one of their own). */
+static void act_me_few(Ctx *x, Inst *in) {
+    for (int k = 0; k < 4; k++) me_act(x, in);
+}
+
+/* Model Exchange calls on instances of the primary FMU, a few at a time alive. */
+static void fuzz_model_exchange(Ctx *x, unsigned long budget) {
+    const Fmu *f = &x->fmus[x->primary];
+    Inst *me[2] = {NULL, NULL};
+    unsigned long start = g_stats.calls, stop = g_stats.calls + budget;
+    while (g_stats.calls < stop) {
+        int k = (int)rnd(2);
+        if (!me[k]) {
+            me[k] = instantiate_as(x, x->primary, chance(300), 0, fmi2ModelExchange);
+            if (me[k]) me[k]->sh.lifecycle = S_INST;
+            continue;
+        }
+        if (chance(me[k]->chaos ? 6 : 1)) {
+            f->FreeInstance(me[k]->c);
+            g_stats.calls++;
+            g_stats.ok++;
+            drop_inst(me[k]);
+            me[k] = NULL;
+            continue;
+        }
+        me_act(x, me[k]);
+    }
+    for (int k = 0; k < 2; k++)
+        if (me[k]) {
+            f->FreeInstance(me[k]->c);
+            g_stats.calls++;
+            g_stats.ok++;
+            drop_inst(me[k]);
+        }
+    g_stats.me_calls = g_stats.calls - start;
+}
+
 static int fuzz_one(Fmu *fmus, int n_fmus, int primary, uint64_t seed, unsigned long budget) {
     Ctx x;
     const Fmu *f = &fmus[primary];
@@ -2022,7 +2341,7 @@ static int fuzz_one(Fmu *fmus, int n_fmus, int primary, uint64_t seed, unsigned 
     g_long_string[sizeof g_long_string - 1] = '\0';
     for (size_t k = 100; k < sizeof g_long_string - 1; k += 97) g_long_string[k] = '%';
     make_foreign(&x);
-    while (g_stats.calls < budget) {
+    while (g_stats.calls < budget - budget / 4) { /* the last quarter: Model Exchange */
         Inst *in;
         if (x.n_inst == 0 || (x.n_inst < 3 && chance(8))) {
             int chaos = chance(450);
@@ -2047,6 +2366,7 @@ static int fuzz_one(Fmu *fmus, int n_fmus, int primary, uint64_t seed, unsigned 
         act(&x, in);
     }
     while (x.n_inst) free_inst(&x, x.inst[0]);
+    fuzz_model_exchange(&x, g_stats.calls < budget ? budget - g_stats.calls : 0);
     if (x.foreign) {
         Inst *fo = x.foreign;
         g_current_fmu = fo->fmu->name;
@@ -2067,9 +2387,10 @@ static int fuzz_one(Fmu *fmus, int n_fmus, int primary, uint64_t seed, unsigned 
     remove(x.csv_path);
     remove(x.empty_path);
     printf("fmu %s calls=%lu ok=%lu warning=%lu discard=%lu error=%lu refusals=%lu steps=%lu restores=%lu twins=%lu "
-           "allocs=%zu violations=%lu crashes=0\n",
+           "me_calls=%lu me_steps=%lu me_events=%lu allocs=%zu violations=%lu crashes=0\n",
            f->name, g_stats.calls, g_stats.ok, g_stats.warning, g_stats.discard, g_stats.error,
-           g_stats.discard + g_stats.error, g_stats.steps, g_stats.restores, g_stats.twins, g_allocs, g_stats.violations);
+           g_stats.discard + g_stats.error, g_stats.steps, g_stats.restores, g_stats.twins, g_stats.me_calls,
+           g_stats.me_steps, g_stats.me_events, g_allocs, g_stats.violations);
     fflush(stdout);
     return g_stats.violations ? 1 : 0;
 }
@@ -2235,6 +2556,67 @@ static void sim_init(const Fmu *f, Inst *in, double stop) {
     SIM("fmi2ExitInitializationMode", f->ExitInitializationMode(in->c), fmi2OK);
 }
 
+/* One Model Exchange life cycle, integrated with explicit Euler as the simplest importer would:
+   states, derivatives, event indicators, step and time events, a saved state restored, and a
+   wrong call (nx + 1) refused with fmi2Error. */
+static void sim_model_exchange(const Fmu *f, Ctx *x, int n_out, const fmi2ValueReference *out_vr, double stop) {
+    Inst *in = instantiate_as(x, 0, 0, 0, fmi2ModelExchange);
+    int in_idx[512], n_in = vars_of(f, 'R', in_idx, is_real_input);
+    size_t nx = (size_t)f->n_states, nz = (size_t)f->n_indicators;
+    fmi2Real xs[64], dx[64], z[64], out[512];
+    fmi2EventInfo info;
+    fmi2FMUstate saved = NULL;
+    double h = 1e-4;
+    if (!in) die("%s: fmi2Instantiate (Model Exchange) failed", f->name);
+    if (nx > 64 || nz > 64) die("%s: more than 64 states or event indicators", f->name);
+    sim_init(f, in, stop);
+    SIM("fmi2NewDiscreteStates", f->NewDiscreteStates(in->c, &info), fmi2OK);
+    SIM("fmi2EnterContinuousTimeMode", f->EnterContinuousTimeMode(in->c), fmi2OK);
+    SIM("fmi2GetNominalsOfContinuousStates", f->GetNominalsOfContinuousStates(in->c, xs, nx), fmi2OK);
+    for (int k = 1; k <= 1000; k++) {
+        double t = k * h;
+        fmi2Boolean enter = fmi2False, terminate = fmi2False;
+        fmi2ValueReference vr[512];
+        fmi2Real v[512];
+        SIM("fmi2GetContinuousStates", f->GetContinuousStates(in->c, xs, nx), fmi2OK);
+        SIM("fmi2GetDerivatives", f->GetDerivatives(in->c, dx, nx), fmi2OK);
+        for (size_t j = 0; j < nx; j++) xs[j] += h * dx[j];
+        SIM("fmi2SetTime", f->SetTime(in->c, t), fmi2OK);
+        SIM("fmi2SetContinuousStates", f->SetContinuousStates(in->c, xs, nx), fmi2OK);
+        for (int j = 0; j < n_in; j++) {
+            const Var *var = &f->vars[in_idx[j]];
+            vr[j] = var->vr;
+            v[j] = 1e-2 * sin(7.0 * t + j) + (var->has_min ? fmax(var->min, 0.0) : 0.0);
+        }
+        if (n_in) SIM("fmi2SetReal", f->SetReal(in->c, vr, (size_t)n_in, v), fmi2OK);
+        SIM("fmi2GetEventIndicators", f->GetEventIndicators(in->c, z, nz), fmi2OK);
+        SIM("fmi2CompletedIntegratorStep", f->CompletedIntegratorStep(in->c, fmi2True, &enter, &terminate), fmi2OK);
+        if (enter || (info.nextEventTimeDefined && t >= info.nextEventTime)) {
+            SIM("fmi2EnterEventMode", f->EnterEventMode(in->c), fmi2OK);
+            SIM("fmi2NewDiscreteStates", f->NewDiscreteStates(in->c, &info), fmi2OK);
+            SIM("fmi2EnterContinuousTimeMode", f->EnterContinuousTimeMode(in->c), fmi2OK);
+        }
+        if (k == 500) SIM("fmi2GetFMUstate", f->GetFMUstate(in->c, &saved), fmi2OK);
+        if (n_out) {
+            SIM("fmi2GetReal", f->GetReal(in->c, out_vr, (size_t)n_out, out), fmi2OK);
+            for (int j = 0; j < n_out; j++)
+                if (!isfinite(out[j])) {
+                    fprintf(stderr, "simulate [%s]: Model Exchange output %d is %g\n", f->name, j, out[j]);
+                    sim_failures++;
+                    break;
+                }
+        }
+    }
+    SIM("fmi2SetFMUstate", f->SetFMUstate(in->c, saved), fmi2OK);
+    SIM("fmi2GetDerivatives (restored)", f->GetDerivatives(in->c, dx, nx), fmi2OK);
+    SIM("fmi2FreeFMUstate", f->FreeFMUstate(in->c, &saved), fmi2OK);
+    SIM("fmi2Terminate", f->Terminate(in->c), fmi2OK);
+    SIM("fmi2GetDerivatives (nx + 1)", f->GetDerivatives(in->c, dx, nx + 1), fmi2Error);
+    f->FreeInstance(in->c);
+    g_stats.calls++;
+    drop_inst(in);
+}
+
 static int simulate_main(int argc, char **argv) {
     Fmu fmu;
     const Fmu *f = &fmu;
@@ -2351,6 +2733,7 @@ static int simulate_main(int argc, char **argv) {
     g_stats.calls += 2;
     drop_inst(in);
     drop_inst(other);
+    sim_model_exchange(f, &x, n_out, out_vr, stop);
     if (g_live_blocks) {
         fprintf(stderr, "simulate [%s]: %zu blocks left allocated through allocateMemory\n", fmu.name, g_live_blocks);
         sim_failures++;
