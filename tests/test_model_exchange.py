@@ -392,3 +392,96 @@ def test_controller_and_valve_car_in_closed_loop_as_model_exchange(controller, r
     rel = np.abs(got / expected - 1.0)
     print(f"\n{controller} + QuarterCarSemiActive: ACC, DTL, SWS ME/CS - 1 = {', '.join(f'{r:.2e}' for r in rel)}")
     assert np.all(rel <= CRITERIA_RTOL), (controller, expected, got)
+
+
+# ---------------------------------------------------------------- wrong calls
+
+def _raw(fmu, name, *argtypes):
+    """An fmi2 function of the binary with its status code returned, not raised (fmpy raises)."""
+    import ctypes
+    function = getattr(fmu.dll, name)
+    function.argtypes = [ctypes.c_void_p, *argtypes]
+    function.restype = ctypes.c_int
+    return lambda *args: function(fmu.component, *args)
+
+
+@pytest.fixture
+def logged_instance():
+    """A QuarterCarSemiActive Model Exchange instance whose log lines are kept."""
+    from fmpy import calloc, free
+    from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                           fmi2CallbackLoggerTYPE)
+    messages = []
+
+    def logger(env, name, status, category, message):
+        messages.append((status, message.decode()))
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    path = str(fmu_path("QuarterCarSemiActive"))
+    md = read_model_description(path)
+    fmu = FMU2Model(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.modelExchange.modelIdentifier,
+                    instanceName="wrong")
+    fmu.instantiate(callbacks=callbacks)
+    yield fmu, md, messages
+    fmu.freeInstance()
+
+
+def _into_continuous_time(fmu):
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    fmu.newDiscreteStates()
+    fmu.enterContinuousTimeMode()
+
+
+def test_wrong_model_exchange_calls_are_refused_with_a_log_line(logged_instance):
+    import ctypes
+    fmu, md, messages = logged_instance
+    nx = md.numberOfContinuousStates
+    buffer = (ctypes.c_double * (nx + 1))()
+    flags = (ctypes.c_int * 2)()
+    size = ctypes.c_size_t
+    wrong = [  # (how to get there, the call, what its log line must name)
+        ("instantiated", lambda: _raw(fmu, "fmi2SetContinuousStates", ctypes.c_void_p, size)(buffer, nx),
+         "not allowed in state Instantiated"),
+        ("instantiated", lambda: _raw(fmu, "fmi2GetDerivatives", ctypes.c_void_p, size)(buffer, nx),
+         "not allowed in state Instantiated"),
+        ("event", lambda: _raw(fmu, "fmi2SetContinuousStates", ctypes.c_void_p, size)(buffer, nx),
+         "not allowed in state EventMode"),
+        ("event", lambda: _raw(fmu, "fmi2CompletedIntegratorStep", ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p)(
+            1, ctypes.byref(flags, 0), ctypes.byref(flags, 4)), "not allowed in state EventMode"),
+        ("continuous", lambda: _raw(fmu, "fmi2NewDiscreteStates", ctypes.c_void_p)(None),
+         "not allowed in state ContinuousTimeMode"),
+        ("continuous", lambda: _raw(fmu, "fmi2GetDerivatives", ctypes.c_void_p, size)(buffer, nx + 1),
+         f"nx = {nx + 1}, but this model has {nx}"),
+        ("continuous", lambda: _raw(fmu, "fmi2SetContinuousStates", ctypes.c_void_p, size)(buffer, nx - 1),
+         f"nx = {nx - 1}, but this model has {nx}"),
+        ("continuous", lambda: _raw(fmu, "fmi2GetContinuousStates", ctypes.c_void_p, size)(None, nx),
+         "must not be NULL"),
+        ("continuous", lambda: _raw(fmu, "fmi2GetEventIndicators", ctypes.c_void_p, size)(buffer, 1),
+         "ni = 1, but this model has 0"),
+        ("continuous", lambda: _raw(fmu, "fmi2CompletedIntegratorStep", ctypes.c_int, ctypes.c_void_p,
+                                    ctypes.c_void_p)(1, None, None), "must not be NULL"),
+        ("event", lambda: _raw(fmu, "fmi2NewDiscreteStates", ctypes.c_void_p)(None), "must not be NULL"),
+        ("continuous", lambda: _raw(fmu, "fmi2DoStep", ctypes.c_double, ctypes.c_double, ctypes.c_int)(0.0, 1e-3, 1),
+         "is a Co-Simulation function"),
+        ("instantiated", lambda: _raw(fmu, "fmi2SetTime", ctypes.c_double)(0.5), "not allowed in state Instantiated"),
+    ]
+    for where, call, expected in wrong:
+        fmu.reset()
+        if where in ("event", "continuous"):
+            fmu.enterInitializationMode()
+            fmu.exitInitializationMode()
+            if where == "continuous":
+                fmu.newDiscreteStates()
+                fmu.enterContinuousTimeMode()
+        del messages[:]
+        assert call() == 3, (where, expected)  # fmi2Error
+        assert any(status == 3 and expected in text for status, text in messages), (where, expected, messages)
+    # and a legal sequence still works after a reset
+    fmu.reset()
+    _into_continuous_time(fmu)
+    assert _raw(fmu, "fmi2GetDerivatives", ctypes.c_void_p, size)(buffer, nx) == 0
+    assert np.all(np.isfinite(buffer[:nx]))

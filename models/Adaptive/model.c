@@ -43,6 +43,13 @@ static double coefficient(const double *r, double level) {
                                                                                           : r[R_C_soft];
 }
 
+/* The setting a memory level stands for. The level comes from the FMU state, which an
+   importer may restore from bytes it damaged: compared, never cast, so any double gives a setting. */
+static int setting_of(double level) {
+    return level >= DamperSetting_hard ? DamperSetting_hard
+           : level >= DamperSetting_intermediate ? DamperSetting_intermediate : DamperSetting_soft;
+}
+
 static fmi2Status start(FmuInstance *m) {
     double *r = m->r;
     if (!(r[R_V_low] < r[R_V_mid] && r[R_V_mid] < r[R_V_high])) {
@@ -80,7 +87,7 @@ static fmi2Status outputs(FmuInstance *m, double t, const double *x) {
     (void)x;
     decide(m, t, m->discrete, memory);
     m->r[R_damping_demand] = coefficient(m->r, memory[D_level]);
-    m->i[I_setting] = (int)memory[D_level];
+    m->i[I_setting] = setting_of(memory[D_level]);
     return fmi2OK;
 }
 

@@ -141,6 +141,10 @@ static fmi2Status fmu_state_check_values(FmuInstance *m, const FmuStateHeader *h
             if (!isfinite(fmu_payload_double(states, k)))
                 return fmu_fail(m, "%s: the state holds a non-finite continuous state", call);
     }
+    /* The model's memory may hold an infinity (a time that never comes), never a NaN. */
+    for (size_t k = 0; k < md->n_discrete; k++)
+        if (isnan(fmu_payload_double(states, md->n_states + k)))
+            return fmu_fail(m, "%s: the state holds a discrete state that is not a number", call);
     return fmi2OK;
 }
 
