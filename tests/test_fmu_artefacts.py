@@ -66,6 +66,28 @@ def test_exports_exactly_the_fmi2_functions(fmu, tmp_path):
                          check=True, capture_output=True, text=True).stdout
     exported = {line.split()[-1] for line in out.splitlines() if line.split()[1] in "TtWwDdBbRr"}
     assert exported == fmi2_function_names()
+    assert MODEL_EXCHANGE_FUNCTIONS <= exported  # the header's list includes them: said here, not assumed
+
+
+# The functions only Model Exchange calls (FMI 2.0, section 3.2).
+MODEL_EXCHANGE_FUNCTIONS = {"fmi2EnterEventMode", "fmi2NewDiscreteStates", "fmi2EnterContinuousTimeMode",
+                            "fmi2CompletedIntegratorStep", "fmi2SetTime", "fmi2SetContinuousStates",
+                            "fmi2GetDerivatives", "fmi2GetEventIndicators", "fmi2GetContinuousStates",
+                            "fmi2GetNominalsOfContinuousStates"}
+
+
+def test_both_interfaces_in_one_archive_with_the_states_declared(fmu):
+    """ModelExchange and CoSimulation name the same binary; each continuous state s is a variable
+    with a der(s) whose derivative attribute points at it, in ModelStructure/Derivatives order."""
+    md = fmpy.read_model_description(str(fmu))
+    assert md.modelExchange is not None and md.coSimulation is not None
+    assert md.modelExchange.modelIdentifier == md.coSimulation.modelIdentifier == fmu.stem
+    derivatives = [unknown.variable for unknown in md.derivatives]
+    assert md.numberOfContinuousStates == len(derivatives)
+    for der in derivatives:
+        assert der.derivative is not None and der.name == f"der({der.derivative.name})"
+        assert der.causality == der.derivative.causality == "local" and der.variability == "continuous"
+    assert len({der.derivative.name for der in derivatives}) == len(derivatives)
 
 
 def test_simulates_standalone_in_fmpy(fmu):

@@ -138,3 +138,33 @@ def test_an_include_row_holds_only_from_and_include(tmp_path):
     assert refusal(tmp_path, '[[variables]]\nfrom = "shared"\ninclude = ["p"]\nvr = 9\n', {"shared": SHARED}) == (
         "models/M/variables.toml: variables[0]: an include row has exactly the keys 'from' (a table in "
         "models/common) and 'include' (the names to take from it), not ['from', 'include', 'vr']")
+
+
+# ---------------------------------------------------------------- Model Exchange: states and derivatives
+
+STEP_PARAMETER = parameter("integrator_step", 9, "min = 1e-7")
+
+
+def test_each_state_becomes_a_variable_with_its_derivative_after_the_declared_ones(tmp_path):
+    folder = write_tables(tmp_path, 'states = ["x", "v"]\nevent_indicators = ["crossing"]\n\n'
+                          + parameter("k", 1) + STEP_PARAMETER, {})
+    model = fmu_build.load_model(folder)
+    assert [(v.name, v.vr, v.causality) for v in model.variables[2:]] == [
+        ("x", 1000, "local"), ("v", 1001, "local"), ("der(x)", 2000, "local"), ("der(v)", 2001, "local")]
+    assert [v.slot for v in model.variables] == [0, 1, 2, 3, 4, 5]  # the declared ones keep their slots
+    header = fmu_build.variables_header(model)
+    assert "R_state_x = 2" in header and "R_der_v = 5" in header and "Z_crossing = 0" in header
+    assert "FMU_STATE_SLOTS[] = {2, 3}" in header and "FMU_DERIVATIVE_SLOTS[] = {4, 5}" in header
+    xml = fmu_build.model_description(model).decode()
+    assert 'numberOfEventIndicators="1"' in xml and '<ModelExchange modelIdentifier="M"' in xml
+    assert 'name="der(x)"' in xml and 'derivative="3"' in xml  # der(x) points at x, the third variable
+
+
+def test_a_state_named_as_a_declared_variable_is_refused(tmp_path):
+    message = refusal(tmp_path, 'states = ["k"]\n\n' + parameter("k", 1) + STEP_PARAMETER, {})
+    assert "model.states: 'k' is also a declared variable's name" in message
+
+
+def test_a_declared_value_reference_in_the_states_range_is_refused(tmp_path):
+    message = refusal(tmp_path, parameter("k", 1000), {})
+    assert "vr must be an integer in 0..999" in message
