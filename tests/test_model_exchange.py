@@ -11,8 +11,9 @@ at the solver's own times, only at its output and event points.
 
 - Single FMUs (fmpy's simulate_fmu with fmi_type="ModelExchange" and CVode)
   against a Co-Simulation run of the same FMU with the same held inputs: the
-  cars, the road and the linear controllers within 1e-4 of each output's rms;
-  the valve cars within 1 % in ACC, DTL and SWS.
+  cars, the road, the linear controllers and the switching controllers alone
+  (Karnopp, ClippedOptimal, Adaptive, HalfCarLimitedState, each made to switch)
+  within 1e-4 of each output's rms; the valve cars within 1 % in ACC, DTL and SWS.
 - The semi-active car in closed loop with each controller (Karnopp,
   ClippedOptimal, Adaptive) on a condB-like road: both FMUs as Model Exchange
   instances, the car's states integrated by fmpy's CVode between the 1 ms
@@ -163,6 +164,21 @@ LINEAR_CASES = {
                                  "rear_force_demand": smooth(150.0, 1.7, 0.5)}, {}),
     "Road": (lambda r: {}, ROAD),
     "Road-step": (lambda r: {}, {"source": 5, "step_height": 0.05, "step_time": 1.23456, "V": 22.35}),
+    # the switching controllers alone, fed signals that make them switch (their outputs at the sample
+    # points are the same functions of the same held inputs and memory in both interfaces)
+    "Karnopp": (lambda r: {"wheel_velocity": smooth(0.3, 5.0), "body_velocity": smooth(0.1, 1.2)},
+                {"C_hard": 1500.0, "C_soft": 450.0}),
+    "ClippedOptimal": (lambda r: {"suspension_deflection": smooth(0.01, 1.0), "wheel_velocity": smooth(0.3, 5.0),
+                                  "body_velocity": smooth(0.1, 1.2)},
+                       {"K_deflection": 8659.0, "K_wheel_velocity": -147.0, "K_body_velocity": 1536.0}),
+    "Adaptive": (lambda r: {"suspension_deflection": smooth(0.08, 0.9) * smooth(1.0, 0.13)}, {"V": 22.35}),
+    "HalfCarLimitedState": (lambda r: {"front_suspension_deflection": smooth(0.01, 1.0),
+                                       "rear_suspension_deflection": smooth(0.01, 1.3, 1.0),
+                                       "front_wheel_velocity": smooth(0.3, 5.0), "front_body_velocity": smooth(0.1, 1.2),
+                                       "rear_wheel_velocity": smooth(0.3, 4.0, 2.0),
+                                       "rear_body_velocity": smooth(0.1, 1.1, 0.3)},
+                            {"Kf_front_deflection": 5000.0, "Kf_front_body_velocity": 1500.0,
+                             "Kr_rear_deflection": 5000.0, "Kr_rear_body_velocity": 1500.0}),
     "StateFeedback": (lambda r: {"suspension_deflection": smooth(0.01, 1.0), "body_road_displacement": smooth(0.02, 0.7),
                                  "road_height": r["front_height"], "wheel_velocity": smooth(0.3, 5.0),
                                  "body_velocity": smooth(0.1, 1.2)},
@@ -181,6 +197,12 @@ def test_linear_fmu_as_model_exchange_matches_co_simulation(case, road):
     print(f"\n{case}: largest |ME - CS| / rms = {worst:.2e} ({name})")
     assert worst <= LINEAR_RTOL, (case, name, worst)
     assert max(rms(cs[n]) for n in outputs) > 0  # a real response, not zeros
+    if model in SWITCHING:  # and the switch happened
+        assert len(np.unique(cs[SWITCHING[model]])) > 1, case
+
+
+SWITCHING = {"Karnopp": "damping_demand", "ClippedOptimal": "damping_demand", "Adaptive": "damping_demand",
+             "HalfCarLimitedState": "front_damping_demand"}
 
 
 def test_the_road_step_is_a_time_event():
