@@ -507,3 +507,36 @@ def test_wrong_model_exchange_calls_are_refused_with_a_log_line(logged_instance)
     _into_continuous_time(fmu)
     assert _raw(fmu, "fmi2GetDerivatives", ctypes.c_void_p, size)(buffer, nx) == 0
     assert np.all(np.isfinite(buffer[:nx]))
+
+
+# ---------------------------------------------------------------- the valve's events, one by one
+
+def test_valve_demand_is_a_step_event_and_its_acceptance_a_time_event():
+    """A demand set in Continuous-Time Mode: the next completed step asks for an event (the valve
+    sees it there), the event announces the acceptance T_threshold later as a time event, and at
+    that event the coefficient state (T_valve = 0) jumps to the accepted demand."""
+    car, md = _model_exchange_instance("QuarterCarSemiActive", "events", {"T_threshold": 0.01, "T_valve": 0.0})
+    demand, accepted = vrs(md, ["damping_demand"]), vrs(md, ["accepted_demand"])
+    car.enterInitializationMode()
+    car.exitInitializationMode()
+    assert _event_iteration(car) == (False, np.inf)  # the start demand is in force: nothing pending
+    car.enterContinuousTimeMode()
+    car.setTime(0.1)
+    assert not car.completedIntegratorStep()[0]  # nothing changed: no event
+    car.setReal(demand, [2500.0])
+    assert car.completedIntegratorStep()[0]  # a step event: the valve must see the new demand
+    car.enterEventMode()
+    changed, next_time = _event_iteration(car)
+    assert not changed and next_time == pytest.approx(0.11, abs=1e-12)
+    car.enterContinuousTimeMode()
+    car.setTime(0.105)
+    assert not car.completedIntegratorStep()[0]  # pending: nothing to do before the time event
+    assert car.getReal(accepted) == [1500.0]
+    car.setTime(next_time)
+    car.enterEventMode()
+    changed, next_time = _event_iteration(car)
+    assert changed and next_time == np.inf  # the coefficient state jumped; nothing more pending
+    assert car.getReal(accepted) == [2500.0]
+    assert car.getReal(vrs(md, ["coefficient"])) == [2500.0]  # the state, through its generated variable
+    car.terminate()
+    car.freeInstance()
