@@ -4,6 +4,12 @@
  * at once and held for `hold`, a fall waits for the hold to expire. The
  * decision is a function of the memory (setting, hold end), the input and
  * the time: outputs show it for the deflection just set, the step commits it.
+ *
+ * Model Exchange events: |z1 - z2| crossing the soft or the hard limit is a
+ * state event (two event indicators); the end of a hold, when a fall may be
+ * due, is a time event; with retrigger, the hold restarted while the target
+ * stays at the setting is a step event (the trial update after each
+ * integrator step moves the hold's end).
  */
 #include <math.h>
 #include "variables.h"
@@ -37,6 +43,13 @@ static double coefficient(const double *r, double level) {
                                                                                           : r[R_C_soft];
 }
 
+/* The setting a memory level stands for. The level comes from the FMU state, which an
+   importer may restore from bytes it damaged: compared, never cast, so any double gives a setting. */
+static int setting_of(double level) {
+    return level >= DamperSetting_hard ? DamperSetting_hard
+           : level >= DamperSetting_intermediate ? DamperSetting_intermediate : DamperSetting_soft;
+}
+
 static fmi2Status start(FmuInstance *m) {
     double *r = m->r;
     if (!(r[R_V_low] < r[R_V_mid] && r[R_V_mid] < r[R_V_high])) {
@@ -57,12 +70,24 @@ static fmi2Status before_substep(FmuInstance *m, double t, double *x) {
     return fmi2OK;
 }
 
+static double next_event_time(const FmuInstance *m) {
+    return m->discrete[D_level] > DamperSetting_soft ? m->discrete[D_hold_until] : HUGE_VAL;
+}
+
+static void event_indicators(FmuInstance *m, double t, const double *x, double *z) {
+    double d = fabs(m->r[R_suspension_deflection]);
+    (void)t;
+    (void)x;
+    z[Z_soft_limit_crossed] = d - m->r[R_soft_limit];
+    z[Z_hard_limit_crossed] = d - m->r[R_hard_limit];
+}
+
 static fmi2Status outputs(FmuInstance *m, double t, const double *x) {
     double memory[FMU_N_DISCRETE];
     (void)x;
     decide(m, t, m->discrete, memory);
     m->r[R_damping_demand] = coefficient(m->r, memory[D_level]);
-    m->i[I_setting] = (int)memory[D_level];
+    m->i[I_setting] = setting_of(memory[D_level]);
     return fmi2OK;
 }
 
@@ -70,4 +95,6 @@ static const FmuHooks model_hooks = {
     .start = start,
     .outputs = outputs,
     .before_substep = before_substep,
+    .next_event_time = next_event_time,
+    .event_indicators = event_indicators,
 };
