@@ -13,6 +13,13 @@ communication step the runtime fails the step when |value| exceeds that Real
 parameter (fmu_check_limits, models/runtime), so a diverging response stops
 inside the FMU, in every importer.
 
+Every Enumeration variable also appears as an Integer alias `<name>_code` (same
+value reference, listed after all declared variables, so the declared ones keep
+their indices): FMI 2.0 makes Integer and Enumeration one base type for value
+references, and importers that skip Enumerations (libcosim, ecos) can set or read
+the alias with fmi2SetInteger/fmi2GetInteger. Nothing is declared twice: the
+alias is derived here from the enumeration's declaration.
+
     python models/fmu_build.py models/QuarterCarPassive --out fmus
 """
 
@@ -354,10 +361,27 @@ def _parse_variables(model: Model, declarations: list[Declaration], table: str) 
             _require(bound is not None and bound.type == "Real" and bound.causality == "parameter"
                      and bound.min is not None and bound.min > 0, table,
                      f"variable '{v.name}': limit names '{v.limit}', which is not a Real parameter with min > 0")
+    for alias, v in integer_aliases(model):
+        _require(alias not in by_name, table, f"variable '{alias}' takes the name of the Integer alias of "
+                 f"the enumeration '{v.name}' (see integer_aliases); rename it")
     if model.states:
         step = by_name.get("integrator_step")
         _require(step is not None and step.type == "Real" and step.causality == "parameter", table,
                  "a model with states needs a Real parameter 'integrator_step'")
+
+
+#: What an enumeration's Integer alias is called: `<variable name><ALIAS_SUFFIX>`.
+ALIAS_SUFFIX = "_code"
+
+
+def integer_aliases(model: Model) -> list[tuple[str, Variable]]:
+    """(alias name, its enumeration variable) for every Enumeration variable, in table order."""
+    return [(v.name + ALIAS_SUFFIX, v) for v in model.variables if v.type not in BASIC_TYPES]
+
+
+def _alias_description(model: Model, v: Variable) -> str:
+    items = ", ".join(f"{item['value']} = {item['name']}" for item in model.types[v.type]["items"])
+    return f"{v.name} as an Integer, for importers without Enumeration support: {items}"
 
 
 # ---------------------------------------------------------------- C code
@@ -509,15 +533,29 @@ def model_description(model: Model) -> bytes:
         if v.start is not None:
             tattrs["start"] = _fmt(v.start)
         etree.SubElement(sv, element, tattrs)
+    aliases = []  # each alias as a Variable of type Integer at its own index, for the structure below
+    for name, v in integer_aliases(model):
+        alias = replace(v, name=name, type="Integer", description=_alias_description(model, v),
+                        index=len(model.variables) + len(aliases) + 1)
+        aliases.append(alias)
+        attrs = {"name": alias.name, "valueReference": str(alias.vr), "description": alias.description,
+                 "causality": alias.causality, "variability": alias.variability}
+        if alias.initial and alias.causality != "input":
+            attrs["initial"] = alias.initial
+        tattrs = {"min": _fmt(alias.min), "max": _fmt(alias.max)}
+        if alias.start is not None:
+            tattrs["start"] = _fmt(alias.start)
+        etree.SubElement(etree.SubElement(mv, "ScalarVariable", attrs), "Integer", tattrs)
+    described = model.variables + aliases
     ms = etree.SubElement(root, "ModelStructure")
     by_name = {v.name: v for v in model.variables}
-    outputs = [v for v in model.variables if v.causality == "output"]
+    outputs = [v for v in described if v.causality == "output"]
     if outputs:
         out_el = etree.SubElement(ms, "Outputs")
         for v in outputs:
             deps = sorted(by_name[d].index for d in v.depends)
             etree.SubElement(out_el, "Unknown", index=str(v.index), dependencies=" ".join(map(str, deps)))
-    initial_unknowns = [v for v in model.variables
+    initial_unknowns = [v for v in described
                         if v.causality in ("output", "calculatedParameter") and v.initial == "calculated"]
     if initial_unknowns:
         exact = [v.index for v in model.variables if v.causality == "parameter"]

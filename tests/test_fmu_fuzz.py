@@ -72,9 +72,13 @@ def describe(folder: Path, library: Path) -> Path:
         values = [int(i.get("value")) for i in st.iterfind("Enumeration/Item")]
         if values:
             enum_range[st.get("name")] = (min(values), max(values))
+    described = set()
     for sv in md.iterfind("ModelVariables/ScalarVariable"):
         elem = sv[0]
         kind = {"Real": "R", "Integer": "I", "Enumeration": "I", "Boolean": "B", "String": "S"}[elem.tag]
+        if (kind, sv.get("valueReference")) in described:
+            continue  # an alias (an Enumeration's Integer alias): the same value to the FMU, described once
+        described.add((kind, sv.get("valueReference")))
         lo, hi = elem.get("min"), elem.get("max")
         if elem.tag == "Enumeration" and elem.get("declaredType") in enum_range:
             elo, ehi = enum_range[elem.get("declaredType")]

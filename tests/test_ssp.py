@@ -18,9 +18,10 @@ from orchestrator.errors import ConfigError
 from orchestrator.fmi.master import simulate
 from orchestrator.ssp.export import export_scenario, export_ssp
 from orchestrator.ssp.load import default_experiment, load_ssp
+from orchestrator.ssp.names import identifiers
 from orchestrator.ssp.run import real_outputs, run_ssp
 from orchestrator.ssp.schema import SSD_NAME, Experiment, validate
-from orchestrator.fmi.system import Connection, System
+from orchestrator.fmi.system import Component, Connection, System
 from orchestrator.study import load as loader
 
 from conftest import ROOT, fmu_path
@@ -147,17 +148,100 @@ def test_round_trip_scenario_ssp_orchestrator_gives_identical_results(path, name
                                       simulate(system, STOP, STEP, record, mode=mode), check_exact=True)
 
 
-def test_default_experiment_round_trip(tmp_path):
+def test_default_experiment_is_the_recorded_interval_with_the_warm_up_in_our_annotation(tmp_path):
     archive = export_scenario(COND_B, tmp_path / "b.ssp", system_name="passive")
     sim = loader.load(COND_B).simulation
-    assert default_experiment(archive) == Experiment(0.0, sim.stop_time, sim.step, sim.mode)
+    assert sim.warmup > 0
+    assert default_experiment(archive) == Experiment(sim.warmup, sim.warmup + sim.duration, sim.step, sim.mode,
+                                                     sim.warmup)
 
 
-def test_an_enumeration_parameter_is_written_by_its_item_name(tmp_path):
+def test_an_enumeration_parameter_is_written_as_an_integer_under_its_alias_and_read_back_by_name(tmp_path):
     archive = export_scenario(CH3, tmp_path / "a.ssp", system_name="passive-asymmetric")
     with zipfile.ZipFile(archive) as z:
         text = z.read("resources/car.ssv").decode()
-    assert '<ssv:Enumeration value="asymmetric"/>' in text
+    assert '<ssv:Parameter name="damper_code">\n      <ssv:Integer value="2"/>' in text
+    assert "Enumeration" not in text
+    assert load_ssp(archive).component("car").parameters["damper"] == 2
+
+
+def test_an_enumeration_output_is_a_connector_of_its_integer_alias(cond_b, tmp_path):
+    system = cond_b["adaptive"].build(seed=1)
+    archive = export_ssp(system, tmp_path / "adaptive.ssp", step=STEP)
+    with zipfile.ZipFile(archive) as z:
+        ssd = etree.fromstring(z.read(SSD_NAME))
+    ctrl = ssd.find(".//ssd:Component[@name='ctrl']", {"ssd": ssd.nsmap["ssd"]})
+    connectors = {c.get("name"): etree.QName(c[0]).localname for c in ctrl.iterfind("{*}Connectors/{*}Connector")}
+    assert connectors["setting_code"] == "Integer" and "setting" not in connectors
+    assert not ssd.xpath("//*[local-name()='Enumeration']")  # libcosim stops at any ssc:Enumeration
+
+
+def test_an_integer_may_give_an_enumeration_by_its_own_name(folder):
+    (folder / "resources" / "road.ssv").write_text(
+        (folder / "resources" / "road.ssv").read_text(encoding="utf-8").replace(
+            "</ssv:Parameters>", '<ssv:Parameter name="iso_class"><ssv:Integer value="4"/></ssv:Parameter>'
+                                 "</ssv:Parameters>"), encoding="utf-8")
+    assert load_ssp(folder).component("road").parameters["iso_class"] == 4
+
+
+def test_names_that_are_not_identifiers_are_mapped_and_read_back(cond_b, tmp_path):
+    built = cond_b["switchable-1"].build(seed=2)
+    # the master takes Python identifiers; OMSimulator and others only ASCII ones starting with a letter
+    renamed = {"road": "_road", "car": "car", "ctrl": "régulateur"}
+
+    def qualified(name):
+        comp, variable = name.split(".", 1)
+        return f"{renamed[comp]}.{variable}"
+
+    system = System([Component(renamed[c.name], c.fmu, c.parameters) for c in built.components],
+                    [Connection(qualified(c.source), qualified(c.target), c.factor, c.offset)
+                     for c in built.connections])
+    archive = export_ssp(system, tmp_path / "names.ssp", step=STEP, name="switchable-1")
+    with zipfile.ZipFile(archive) as z:
+        ssd = etree.fromstring(z.read(SSD_NAME))
+    assert validate(ssd, "ssd") == []
+    given = [e.get("name") for e in ssd.iterfind(".//{*}Component")]
+    assert given == ["x_road", "car", "r_gulateur"]
+    assert [e.get("description") for e in ssd.iterfind(".//{*}Component")] == ["_road", None, "régulateur"]
+    assert ssd.get("name") == ssd.find("{*}System").get("name") == "switchable_1"
+    assert ssd.find("{*}System").get("description") == "switchable-1"
+    loaded = load_ssp(archive)
+    assert [c.name for c in loaded.components] == ["_road", "car", "régulateur"]
+    assert loaded.connections == system.connections
+    record = ["car.body_acceleration", "régulateur.damping_demand"]
+    pd.testing.assert_frame_equal(simulate(loaded, 0.05, STEP, record), simulate(system, 0.05, STEP, record),
+                                  check_exact=True)
+
+
+def test_identifiers_are_deterministic_and_distinct():
+    assert identifiers(["a-1", "a_1", "b", "a.1", "", "9"]) == {"a-1": "a_1_2", "a_1": "a_1", "b": "b",
+                                                               "a.1": "a_1_3", "": "x", "9": "x9"}
+
+
+def test_the_master_is_given_to_omsimulator_and_libcosim(semi_active):
+    with zipfile.ZipFile(semi_active[1]) as z:
+        ssd = etree.fromstring(z.read(SSD_NAME))
+    ns = {"ssd": ssd.nsmap["ssd"], "ssc": ssd.nsmap["ssc"], "oms": ssd.nsmap["oms"], "osp": ssd.nsmap["osp"]}
+    # OMSimulator reads the first ssc:Annotation of the System only
+    first = ssd.find("ssd:System/ssd:Annotations/ssc:Annotation", ns)
+    assert first.get("type") == "org.openmodelica"
+    master = first.find("oms:Annotations/oms:SimulationInformation/oms:FixedStepMaster", ns)
+    assert master.get("description") == "oms-ma" and float(master.get("stepSize")) == STEP
+    algorithm = ssd.find("ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation[@type='com.opensimulationplatform']"
+                         "/osp:Algorithm", ns)
+    assert float(algorithm.find("osp:FixedStepAlgorithm", ns).get("baseStepSize")) == STEP
+    assert not algorithm.attrib and not dict(algorithm.nsmap.items() - ssd.nsmap.items())  # see export._ssd
+
+
+def test_run_ssp_records_after_the_warm_up(cond_b, tmp_path):
+    system = cond_b["passive"].build(seed=1)
+    archive = export_ssp(system, tmp_path / "w.ssp", start_time=0.05, stop_time=0.1, step=STEP, warm_up=0.05)
+    written = pd.read_csv(run_ssp(archive, tmp_path / "w.csv", record=["car.body_acceleration"]))
+    expected = simulate(system, 0.1, STEP, ["car.body_acceleration"], record_from=0.05)
+    assert written["time"].iloc[0] == pytest.approx(0.05)
+    np.testing.assert_array_equal(written.to_numpy(), expected.to_numpy())
+    with pytest.raises(ConfigError, match=r"--stop-time 0.05: the record of .* starts at its startTime 0.05"):
+        run_ssp(archive, tmp_path / "x.csv", stop_time=0.05)
 
 
 def test_a_folder_loads_as_the_archive_does(semi_active, folder):
@@ -394,12 +478,21 @@ def test_cli_exports_a_scenario_system_and_runs_it_back(tmp_path):
         return subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)], capture_output=True, text=True,
                               cwd=root)
 
-    done = cli("export-ssp", root / "scenarios" / "condB.toml", archive, "--system", "switchable-1")
+    done = cli("export-ssp", root / "scenarios" / "condB.toml", archive, "--system", "switchable-1",
+               "--set", "simulation.warmup=0.1")
     assert done.returncode == 0, done.stderr
     done = cli("run-ssp", archive, "--out", result, "--stop-time", "0.5", "--record", "car.body_acceleration")
     assert done.returncode == 0, done.stderr
-    expected = simulate(load_ssp(archive), 0.5, 1e-3, ["car.body_acceleration"])
+    expected = simulate(load_ssp(archive), 0.5, 1e-3, ["car.body_acceleration"], record_from=0.1)
     np.testing.assert_allclose(pd.read_csv(result)["car.body_acceleration"], expected["car.body_acceleration"],
                                rtol=1e-12, atol=1e-12)
     several = cli("export-ssp", root / "scenarios" / "condB.toml", archive)
     assert several.returncode == 2 and several.stderr.count("\n") == 1 and "choose one with --system" in several.stderr
+
+
+def test_several_unconnected_inputs_stay_valid_ssp_and_are_read_back(tmp_path):
+    # an ssc:Annotation holds one element: the inputs are listed inside one
+    system = System([Component("car", fmu_path("QuarterCarPassive"))],
+                    unconnected=frozenset({"car.road_height", "car.road_velocity"}))
+    archive = export_ssp(system, tmp_path / "car.ssp")
+    assert load_ssp(archive).unconnected == {"car.road_height", "car.road_velocity"}

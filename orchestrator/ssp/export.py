@@ -5,6 +5,13 @@ and each component's parameter values as an SSV parameter set
 (``resources/<component>.ssv``, all named alike, bound to their component). The
 same system gives the same archive bytes, and an archive appears complete or not
 at all.
+
+What other tools need to import it unchanged: element and system names that are
+identifiers (ssp.names; the scenario's names kept in NAMES_ANNOTATION and as each
+component's description), the fixed-step master in OMSimulator's and libcosim's
+annotations, and every Enumeration written as its Integer alias (connectors and
+parameters, ssv:Integer: FMI 2.0 sets an enumeration with fmi2SetInteger, and
+libcosim and ecos read no ssc:/ssv:Enumeration).
 """
 
 from __future__ import annotations
@@ -17,10 +24,13 @@ from lxml import etree
 
 from orchestrator.errors import ConfigError
 from orchestrator.files import replaced_whole
+from orchestrator.fmi.aliases import integer_alias
 from orchestrator.fmi.master import MODES
 from orchestrator.fmi.system import Component, System, check_parameter, did_you_mean, model_description, split_name
-from orchestrator.ssp.schema import (EXPERIMENT_ANNOTATION, FMU_TYPE, NS, OURS, SSC, SSD, SSD_NAME, SSV,
-                                     UNCONNECTED_ANNOTATION, Experiment, validate)
+from orchestrator.ssp.names import identifiers
+from orchestrator.ssp.schema import (EXPERIMENT_ANNOTATION, FMU_TYPE, NAMES_ANNOTATION, NS, OMS_ANNOTATION,
+                                     OSP_ANNOTATION, SSC, SSD, SSD_NAME, SSV, UNCONNECTED_ANNOTATION, Experiment,
+                                     validate)
 from orchestrator.study.load import load
 
 __all__ = ["export_ssp", "export_scenario"]
@@ -62,22 +72,25 @@ def _type_element(parent, var, units: dict, enumerations: dict) -> None:
         _sub(parent, "ssc", var.type)
 
 
+def _ssp_variable(md, var):
+    """The variable the SSP names for `var`: an Enumeration's Integer alias where it has one."""
+    return integer_alias(md, var) or var
+
+
 def _ssv(component: Component, parameter_set_name: str):
     """One component's parameter values as an SSV parameter set (names are the FMU's)."""
-    variables = {v.name: v for v in model_description(component.fmu).modelVariables}
+    md = model_description(component.fmu)
+    variables = {v.name: v for v in md.modelVariables}
     root = etree.Element(f"{{{SSV}}}ParameterSet", {"version": "1.0", "name": parameter_set_name},
                          nsmap={"ssv": SSV, "ssc": SSC})
     parameters = _sub(root, "ssv", "Parameters")
     for name, value in component.parameters.items():
         var = variables[name]
-        p = _sub(parameters, "ssv", "Parameter", name=name)
+        p = _sub(parameters, "ssv", "Parameter", name=_ssp_variable(md, var).name)
         if var.type == "Real":
             _sub(p, "ssv", "Real", value=_number(value))
-        elif var.type == "Integer":
+        elif var.type in ("Integer", "Enumeration"):  # an enumeration by its number, as fmi2SetInteger sets it
             _sub(p, "ssv", "Integer", value=str(int(value)))
-        elif var.type == "Enumeration":  # SSV gives the item's name, not its number
-            items = {int(i.value): i.name for i in var.declaredType.items}
-            _sub(p, "ssv", "Enumeration", value=items[int(value)])
         elif var.type == "Boolean":
             _sub(p, "ssv", "Boolean", value="true" if value else "false")
         else:
@@ -85,24 +98,37 @@ def _ssv(component: Component, parameter_set_name: str):
     return root
 
 
+def _annotation(parent, annotation_type: str):
+    """A new ssc:Annotation of the given type under parent's ssd:Annotations (made when missing)."""
+    annotations = parent.find("ssd:Annotations", NS)
+    if annotations is None:
+        annotations = _sub(parent, "ssd", "Annotations")
+    return _sub(annotations, "ssc", "Annotation", type=annotation_type)
+
+
 def _ssd(system: System, name: str, fmus: dict[Path, str], ssv_files: dict[str, str],
          experiment: Experiment):
     """The system's SSD root element."""
+    # every namespace declared on the root: libcosim's reader takes a declaration inside
+    # its annotation for one more element
     root = etree.Element(f"{{{SSD}}}SystemStructureDescription",
-                         {"version": "1.0", "name": name, "generationTool": "suspension-cosim orchestrator"},
-                         nsmap={"ssd": SSD, "ssc": SSC, "ssv": SSV})
-    top = _sub(root, "ssd", "System", name=name)
+                         {"version": "1.0", "name": identifiers([name])[name],
+                          "generationTool": "suspension-cosim orchestrator"}, nsmap=NS)
+    top = _sub(root, "ssd", "System", name=root.get("name"), description=name)
+    ids = identifiers([c.name for c in system.components])
     elements = _sub(top, "ssd", "Elements")
     units: dict = {}
     enumerations: dict = {}
+    descriptions = {}
     for comp in system.components:
-        md = model_description(comp.fmu)
+        md = descriptions[comp.name] = model_description(comp.fmu)
         units.update((u.name, u) for u in md.unitDefinitions if u.name not in units)
-        element = _sub(elements, "ssd", "Component", name=comp.name, type=FMU_TYPE,
-                       source=quote(fmus[Path(comp.fmu).resolve()]), implementation="CoSimulation")
+        element = _sub(elements, "ssd", "Component", name=ids[comp.name], type=FMU_TYPE,
+                       source=quote(fmus[Path(comp.fmu).resolve()]), implementation="CoSimulation",
+                       description=comp.name if ids[comp.name] != comp.name else None)
         connectors = _sub(element, "ssd", "Connectors")
         for var in md.modelVariables:
-            if var.causality in ("input", "output"):
+            if var.causality in ("input", "output") and _ssp_variable(md, var) is var:
                 _type_element(_sub(connectors, "ssd", "Connector", name=var.name, kind=var.causality),
                               var, units, enumerations)
         if comp.name in ssv_files:
@@ -110,16 +136,34 @@ def _ssd(system: System, name: str, fmus: dict[Path, str], ssv_files: dict[str, 
             _sub(bindings, "ssd", "ParameterBinding", source=quote(ssv_files[comp.name]))
     if system.connections:
         connections = _sub(top, "ssd", "Connections")
+
+        def end(qualified: str) -> tuple[str, str]:
+            comp, variable = split_name(qualified)
+            md = descriptions[comp]
+            var = next(v for v in md.modelVariables if v.name == variable)
+            return ids[comp], _ssp_variable(md, var).name
+
         for conn in system.connections:
-            (src, out), (dst, inp) = split_name(conn.source), split_name(conn.target)
+            (src, out), (dst, inp) = end(conn.source), end(conn.target)
             link = _sub(connections, "ssd", "Connection", startElement=src, startConnector=out,
                         endElement=dst, endConnector=inp)
             if conn.transforms:
                 _sub(link, "ssc", "LinearTransformation", factor=repr(conn.factor), offset=repr(conn.offset))
+    if experiment.step is not None:  # first: OMSimulator reads only the first ssc:Annotation of a System
+        information = etree.SubElement(etree.SubElement(_annotation(top, OMS_ANNOTATION), f"{{{NS['oms']}}}Annotations"),
+                                       f"{{{NS['oms']}}}SimulationInformation")
+        etree.SubElement(information, f"{{{NS['oms']}}}FixedStepMaster",
+                         {"description": "oms-ma", "stepSize": _number(experiment.step), "relativeTolerance": "0.0001"})
+    # an ssc:Annotation holds one element: each list in a container element
     if system.unconnected:
-        annotation = _sub(_sub(top, "ssd", "Annotations"), "ssc", "Annotation", type=UNCONNECTED_ANNOTATION)
+        listed = etree.SubElement(_annotation(top, UNCONNECTED_ANNOTATION), f"{{{NS['sc']}}}UnconnectedInputs")
         for input_name in sorted(system.unconnected):
-            etree.SubElement(annotation, f"{{{OURS}}}Unconnected", {"input": input_name}, nsmap={"sc": OURS})
+            etree.SubElement(listed, f"{{{NS['sc']}}}Unconnected", {"input": input_name})
+    renamed = {original: given for original, given in ids.items() if given != original}
+    if renamed:
+        listed = etree.SubElement(_annotation(top, NAMES_ANNOTATION), f"{{{NS['sc']}}}Names")
+        for original, given in renamed.items():
+            etree.SubElement(listed, f"{{{NS['sc']}}}Name", {"element": given, "name": original})
     if enumerations:
         listed = _sub(root, "ssd", "Enumerations")
         for type_name, declared in enumerations.items():
@@ -140,22 +184,28 @@ def _ssd(system: System, name: str, fmus: dict[Path, str], ssv_files: dict[str, 
     default = _sub(root, "ssd", "DefaultExperiment",
                    startTime=None if experiment.start_time is None else _number(experiment.start_time),
                    stopTime=None if experiment.stop_time is None else _number(experiment.stop_time))
-    if experiment.step is not None or experiment.mode is not None:
-        annotation = _sub(_sub(default, "ssd", "Annotations"), "ssc", "Annotation", type=EXPERIMENT_ANNOTATION)
-        etree.SubElement(annotation, f"{{{OURS}}}Master",
-                         {k: v for k, v in (("stepSize", None if experiment.step is None else _number(experiment.step)),
-                                            ("mode", experiment.mode)) if v is not None},
-                         nsmap={"sc": OURS})
+    if experiment.step is not None:
+        algorithm = etree.SubElement(_annotation(default, OSP_ANNOTATION), f"{{{NS['osp']}}}Algorithm")
+        etree.SubElement(algorithm, f"{{{NS['osp']}}}FixedStepAlgorithm", {"baseStepSize": _number(experiment.step)})
+    master = {k: v for k, v in (("stepSize", None if experiment.step is None else _number(experiment.step)),
+                                ("mode", experiment.mode),
+                                ("warmUp", _number(experiment.warm_up) if experiment.warm_up else None))
+              if v is not None}
+    if master:
+        etree.SubElement(_annotation(default, EXPERIMENT_ANNOTATION), f"{{{NS['sc']}}}Master", master)
     return root
 
 
 def export_ssp(system: System, path, parameter_set_name: str = "parameters", start_time: float = 0.0,
                stop_time: float | None = None, step: float | None = None, mode: str | None = None,
-               name: str = "system") -> Path:
+               name: str = "system", warm_up: float = 0.0) -> Path:
     """Write `system` as the SSP 1.0 archive `path` (.ssp) and return its path.
 
-    start_time and stop_time become the DefaultExperiment; step and mode (the
-    master's, "ordered" or "jacobi") its annotation. Every component's
+    start_time and stop_time (the recorded interval) become the DefaultExperiment;
+    step, mode (the master's, "ordered" or "jacobi") and warm_up (seconds simulated
+    before start_time, not recorded) its annotation, the step also the
+    OMSimulator and libcosim master's. `name` (the system's, e.g. the scenario's)
+    is kept as the System's description. Every component's
     parameters form the SSV parameter set `parameter_set_name` (ecos applies
     it with `--parameterSet NAME`). The archive appears complete or not at all.
     """
@@ -166,12 +216,15 @@ def export_ssp(system: System, path, parameter_set_name: str = "parameters", sta
         raise ConfigError("parameter_set_name = '': a parameter set needs a name")
     if mode is not None and mode not in MODES:
         raise ConfigError(f"mode = {mode!r}: allowed: {', '.join(MODES)}")
+    if not warm_up >= 0:
+        raise ConfigError(f"warm_up = {warm_up!r}: a number of seconds >= 0 is required")
     system.check()
     fmus = _fmu_resources(system)
     ssv_files = {c.name: f"resources/{c.name}.ssv" for c in system.components if c.parameters}
     documents = {ssv_files[c.name]: _ssv(c, parameter_set_name) for c in system.components if c.name in ssv_files}
     documents[SSD_NAME] = _ssd(system, name, fmus, ssv_files,
-                               Experiment(start_time=start_time, stop_time=stop_time, step=step, mode=mode))
+                               Experiment(start_time=start_time, stop_time=stop_time, step=step, mode=mode,
+                                          warm_up=warm_up))
     for member, document in documents.items():
         errors = validate(document, "ssd" if member == SSD_NAME else "ssv")
         if errors:  # our own output: a bug here, not a user mistake
@@ -190,9 +243,10 @@ def export_ssp(system: System, path, parameter_set_name: str = "parameters", sta
 def export_scenario(scenario_path, out_path, system_name: str | None = None, seed: int | None = None,
                     overrides=()) -> Path:
     """One system of a scenario (`overrides` applied, as for run) as an SSP archive,
-    with the road seed given (default: the scenario's first) and the scenario's stop
-    time, step and mode as the default experiment (``export-ssp``; errors name the
-    choices as its options --system and --seed)."""
+    with the road seed given (default: the scenario's first) and the scenario's
+    recorded interval (warm-up to warm-up + duration), warm-up, step and mode as
+    the default experiment (``export-ssp``; errors name the choices as its options
+    --system and --seed)."""
     study = load(scenario_path, overrides)
     names = [s.name for s in study.systems]
     if system_name is None:
@@ -210,5 +264,5 @@ def export_scenario(scenario_path, out_path, system_name: str | None = None, see
     except ConfigError as exc:
         raise ConfigError(f"--seed {seed}: {exc}") from None
     sim = study.simulation
-    return export_ssp(spec.build(seed), out_path, start_time=0.0, stop_time=sim.stop_time, step=sim.step,
-                      mode=sim.mode, name=spec.name)
+    return export_ssp(spec.build(seed), out_path, start_time=sim.warmup, stop_time=sim.stop_time, step=sim.step,
+                      mode=sim.mode, name=spec.name, warm_up=sim.warmup)

@@ -4,7 +4,10 @@ Components, connections with their ``ssc:LinearTransformation``s and parameter
 bindings (SSV parameter sets, inline or in files) are read. Anything else the
 standard allows but the master cannot honour is refused, naming it. Parameter
 names that match no FMU parameter are refused as well (the standard ignores
-them), so a misspelt parameter cannot go unnoticed.
+them), so a misspelt parameter cannot go unnoticed. What the export writes for
+other tools is read back as the System it came from: an Enumeration's Integer
+alias (connector or parameter) as the Enumeration, an element renamed to an
+identifier by its original name (NAMES_ANNOTATION).
 
 An archive is unpacked once into a cache folder named by the hash of its
 bytes (``$XDG_CACHE_HOME/suspension-cosim/ssp/``, default ``~/.cache/...``),
@@ -28,9 +31,10 @@ from lxml import etree
 
 from orchestrator.errors import ConfigError
 from orchestrator.files import sha256
+from orchestrator.fmi.aliases import aliased_enumeration
 from orchestrator.fmi.master import MODES
 from orchestrator.fmi.system import Component, Connection, System, check_parameter, did_you_mean, model_description
-from orchestrator.ssp.schema import (EXPERIMENT_ANNOTATION, FMU_TYPE, NS, PREFIXES, SSC, SSD_NAME,
+from orchestrator.ssp.schema import (EXPERIMENT_ANNOTATION, FMU_TYPE, NAMES_ANNOTATION, NS, PREFIXES, SSC, SSD_NAME,
                                      UNCONNECTED_ANNOTATION, Experiment, validate)
 
 __all__ = ["load_ssp", "default_experiment", "cache_dir"]
@@ -227,10 +231,16 @@ def _fmu_of(node, top: Path, where: _Where):
     return fmu, md
 
 
-def _connectors(node, md, where: _Where) -> set[str]:
-    """The connectors a component declares, each checked against its FMU's variable."""
+def _fmu_name(md, var) -> str:
+    """The name the System uses for `var`: an Enumeration's, when `var` is its Integer alias."""
+    return (aliased_enumeration(md, var) or var).name
+
+
+def _connectors(node, md, where: _Where) -> dict[str, str]:
+    """The connectors a component declares, each checked against its FMU's variable:
+    connector name -> the System's name of the variable."""
     variables = {v.name: v for v in md.modelVariables}
-    names = set()
+    names = {}
     for c in node.findall("ssd:Connectors/ssd:Connector", NS):
         name, kind = c.get("name"), c.get("kind")
         var = variables.get(name)
@@ -244,7 +254,7 @@ def _connectors(node, md, where: _Where) -> set[str]:
         if typed and etree.QName(typed[0]).localname != var.type:
             raise where.error(c, f"type ssc:{etree.QName(typed[0]).localname} but {md.modelName}.{name} "
                                  f"is {var.type}")
-        names.add(name)
+        names[name] = _fmu_name(md, var)
     return names
 
 
@@ -281,6 +291,7 @@ def _value(parameter, md, where: _Where):
         value = items[text]
     else:
         value = text
+    name = _fmu_name(md, var)
     try:
         check_parameter(md, name, value)
     except ConfigError as exc:
@@ -322,7 +333,8 @@ def _parameters(node, md, top: Path, where: _Where) -> dict:
     return values
 
 
-def _connection(node, declared: dict[str, set[str]], where: _Where) -> Connection:
+def _connection(node, declared: dict[str, dict[str, str]], names: dict[str, str], where: _Where) -> Connection:
+    """A connection between components, named as in the System (`names`: element -> original name)."""
     ends = []
     for element, connector in (("startElement", "startConnector"), ("endElement", "endConnector")):
         comp, name = node.get(element), node.get(connector)
@@ -335,7 +347,7 @@ def _connection(node, declared: dict[str, set[str]], where: _Where) -> Connectio
             raise where.error(node, f'{connector} = "{name}": component \'{comp}\' declares no such connector'
                                     f"{did_you_mean(name, declared[comp])}; "
                                     f"its connectors: {', '.join(sorted(declared[comp])) or 'none'}")
-        ends.append(f"{comp}.{name}")
+        ends.append(f"{names.get(comp, comp)}.{declared[comp][name]}")
     factor, offset = 1.0, 0.0
     for transformation in node.iterchildren(etree.Element):  # elements only, not comments
         localname = etree.QName(transformation).localname
@@ -347,6 +359,18 @@ def _connection(node, declared: dict[str, set[str]], where: _Where) -> Connectio
     return Connection(*ends, factor=factor, offset=offset)
 
 
+def _original_names(system_node, where: _Where) -> dict[str, str]:
+    """Element name in the SSD -> the scenario's name, from the export's NAMES_ANNOTATION."""
+    names = {}
+    for entry in system_node.xpath(f"ssd:Annotations/ssc:Annotation[@type='{NAMES_ANNOTATION}']/sc:Names/sc:Name",
+                                   namespaces=NS):
+        element, name = entry.get("element"), entry.get("name")
+        if not element or not name:
+            raise where.error(entry, "needs the attributes element (the SSD's name) and name (the original)")
+        names[element] = name
+    return names
+
+
 def load_ssp(path) -> System:
     """The System an SSP 1.0 archive (.ssp) or unpacked folder describes.
 
@@ -356,19 +380,25 @@ def load_ssp(path) -> System:
     top, where, root = _open(path)
     system_node = root.find("ssd:System", NS)
     _refuse_unsupported(system_node, where)
+    names = _original_names(system_node, where)
     components, declared = [], {}
     for node in system_node.findall("ssd:Elements/ssd:Component", NS):
         name = node.get("name")
         if name in declared:
             raise where.error(node, f"component name '{name}' is used twice")
+        if names.get(name, name) in {c.name for c in components}:
+            raise where.error(node, f"component name '{names.get(name, name)}' is used twice "
+                                    f"(annotation {NAMES_ANNOTATION})")
         fmu, md = _fmu_of(node, top, where)
         declared[name] = _connectors(node, md, where)
-        components.append(Component(name, fmu, _parameters(node, md, top, where)))
+        components.append(Component(names.get(name, name), fmu, _parameters(node, md, top, where)))
     if not components:
         raise where.error(system_node, "has no components")
-    connections = [_connection(c, declared, where) for c in system_node.findall("ssd:Connections/ssd:Connection", NS)]
+    connections = [_connection(c, declared, names, where)
+                   for c in system_node.findall("ssd:Connections/ssd:Connection", NS)]
+    # the list in its container (sc:UnconnectedInputs), or one input alone as archives before it held it
     unconnected = system_node.xpath(f"ssd:Annotations/ssc:Annotation[@type='{UNCONNECTED_ANNOTATION}']"
-                                    "/sc:Unconnected/@input", namespaces=NS)
+                                    "//sc:Unconnected/@input", namespaces=NS)
     system = System(components, connections, unconnected=frozenset(unconnected))
     try:
         system.check()
@@ -378,7 +408,7 @@ def load_ssp(path) -> System:
 
 
 def default_experiment(path) -> Experiment:
-    """The SSP's DefaultExperiment, with the step and mode of our annotation where present."""
+    """The SSP's DefaultExperiment, with the step, mode and warm-up of our annotation where present."""
     _, where, root = _open(path)
     node = root.find("ssd:DefaultExperiment", NS)
     if node is None:
@@ -398,5 +428,9 @@ def default_experiment(path) -> Experiment:
     step = number(master, "stepSize")
     if step is not None and not step > 0:
         raise where.error(master, f"stepSize = {step!r}: a step > 0 is required")
-    return Experiment(start_time=number(node, "startTime"), stop_time=number(node, "stopTime"), step=step, mode=mode)
+    warm_up = number(master, "warmUp")
+    if warm_up is not None and not warm_up >= 0:
+        raise where.error(master, f"warmUp = {warm_up!r}: a number of seconds >= 0 is required")
+    return Experiment(start_time=number(node, "startTime"), stop_time=number(node, "stopTime"), step=step, mode=mode,
+                      warm_up=warm_up)
 
