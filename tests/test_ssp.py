@@ -496,3 +496,12 @@ def test_several_unconnected_inputs_stay_valid_ssp_and_are_read_back(tmp_path):
                     unconnected=frozenset({"car.road_height", "car.road_velocity"}))
     archive = export_ssp(system, tmp_path / "car.ssp")
     assert load_ssp(archive).unconnected == {"car.road_height", "car.road_velocity"}
+
+
+def test_a_scenario_sets_an_enumeration_by_its_own_name_not_its_integer_alias():
+    from conftest import scenario_error
+    message = scenario_error(CH3, ["systems.passive-asymmetric.parameters.damper_code=1"])
+    assert "damper_code is the Integer alias of damper for tools without enumerations" in message
+    assert "set systems[1].parameters.damper (by item name or number) instead" in message
+    spec = next(s for s in loader.load(CH3).systems if s.name == "passive-asymmetric")
+    assert spec.build(1).component("car").parameters["damper"] == 2  # damper = "asymmetric" as before

@@ -7,6 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from orchestrator.errors import ConfigError
+from orchestrator.fmi.aliases import aliased_enumeration
 from orchestrator.fmi.system import check_parameter, did_you_mean, model_description
 from orchestrator.fmi.variables import enum_items
 from orchestrator.study import values as read
@@ -53,6 +54,11 @@ def fmu_parameters(ctx, table, fmu, path, reserved=None) -> dict:
         if reserved and name in reserved:
             raise ctx.error(key, value, f"not allowed here: {reserved[name]}")
         var = variables.get(name)
+        enumeration = None if var is None else aliased_enumeration(md, var)
+        if enumeration is not None:  # one value under two names: the study reads the enumeration's
+            raise ctx.error(key, value, f"{name} is the Integer alias of {enumeration.name} for tools without "
+                                        f"enumerations; set {read.join(path, enumeration.name)} (by item name "
+                                        f"or number) instead")
         if var is not None and var.type == "Enumeration" and isinstance(value, str):
             items = enum_items(fmu, name)
             if value not in items:
