@@ -211,6 +211,9 @@ def test_names_that_are_not_identifiers_are_mapped_and_read_back(cond_b, tmp_pat
     record = ["car.body_acceleration", "régulateur.damping_demand"]
     pd.testing.assert_frame_equal(simulate(loaded, 0.05, STEP, record), simulate(system, 0.05, STEP, record),
                                   check_exact=True)
+    # run-ssp's results keep the scenario's names
+    written = pd.read_csv(run_ssp(archive, tmp_path / "names.csv", stop_time=0.05))
+    assert "régulateur.damping_demand" in written.columns and "_road.front_height" in written.columns
 
 
 def test_identifiers_are_deterministic_and_distinct():
@@ -505,3 +508,12 @@ def test_a_scenario_sets_an_enumeration_by_its_own_name_not_its_integer_alias():
     assert "set systems[1].parameters.damper (by item name or number) instead" in message
     spec = next(s for s in loader.load(CH3).systems if s.name == "passive-asymmetric")
     assert spec.build(1).component("car").parameters["damper"] == 2  # damper = "asymmetric" as before
+
+
+def test_a_names_annotation_without_both_names_or_giving_one_name_twice_is_refused(folder):
+    names = ('<ssc:Annotation type="suspension-cosim.names"><sc:Names>{}</sc:Names></ssc:Annotation>'
+             "</ssd:Annotations>\n  </ssd:System>")
+    edited(folder, "</ssd:Annotations>\n  </ssd:System>", names.format('<sc:Name element="car"/>'))
+    assert "needs the attributes element (the SSD's name) and name (the original)" in refusal(folder)
+    edited(folder, '<sc:Name element="car"/>', '<sc:Name element="car" name="road"/>')
+    assert "component name 'road' is used twice (annotation suspension-cosim.names)" in refusal(folder)
