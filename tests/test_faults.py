@@ -227,7 +227,7 @@ def commands(tmp_path: Path, disk: Path) -> dict[str, list]:
             "identify-road": ["identify-road", "--rms", ROOT / "orchestrator" / "data" / "table8_1.toml",
                               "--out", disk / "identified"],
             "export-ssp": ["export-ssp", MINIMAL, disk / "passive.ssp", "--system", "passive"],
-            "run-ssp": ["run-ssp", ssp, "--out", disk / "result.csv", "--stop-time", "1"],
+            "run-ssp": ["run-ssp", ssp, "--out", disk / "result.csv", "--stop-time", "1.5"],  # recorded after the 1 s warm-up
             "design --into": ["design", "--law", "full", "--q1", 750, "--q2", 75, "--into", disk / "ch4.toml",
                               "--system", "active-table9-1"]}
 
