@@ -106,11 +106,46 @@ def _annotation(parent, annotation_type: str):
     return _sub(annotations, "ssc", "Annotation", type=annotation_type)
 
 
+def _system_annotations(top, system: System, ids: dict[str, str], step: float | None) -> None:
+    """OMSimulator's master, the unconnected inputs and the original names, as the System's annotations."""
+    if step is not None:  # first: OMSimulator reads only the first ssc:Annotation of a System
+        information = etree.SubElement(etree.SubElement(_annotation(top, OMS_ANNOTATION), f"{{{NS['oms']}}}Annotations"),
+                                       f"{{{NS['oms']}}}SimulationInformation")
+        etree.SubElement(information, f"{{{NS['oms']}}}FixedStepMaster",
+                         {"description": "oms-ma", "stepSize": _number(step), "relativeTolerance": "0.0001"})
+    # an ssc:Annotation holds one element: each list in a container element
+    if system.unconnected:
+        listed = etree.SubElement(_annotation(top, UNCONNECTED_ANNOTATION), f"{{{NS['sc']}}}UnconnectedInputs")
+        for input_name in sorted(system.unconnected):
+            etree.SubElement(listed, f"{{{NS['sc']}}}Unconnected", {"input": input_name})
+    renamed = {original: given for original, given in ids.items() if given != original}
+    if renamed:
+        listed = etree.SubElement(_annotation(top, NAMES_ANNOTATION), f"{{{NS['sc']}}}Names")
+        for original, given in renamed.items():
+            etree.SubElement(listed, f"{{{NS['sc']}}}Name", {"element": given, "name": original})
+
+
+def _default_experiment(root, experiment: Experiment) -> None:
+    """The recorded interval, with libcosim's master and ours (step, mode, warm-up) as annotations."""
+    default = _sub(root, "ssd", "DefaultExperiment",
+                   startTime=None if experiment.start_time is None else _number(experiment.start_time),
+                   stopTime=None if experiment.stop_time is None else _number(experiment.stop_time))
+    if experiment.step is not None:
+        algorithm = etree.SubElement(_annotation(default, OSP_ANNOTATION), f"{{{NS['osp']}}}Algorithm")
+        etree.SubElement(algorithm, f"{{{NS['osp']}}}FixedStepAlgorithm", {"baseStepSize": _number(experiment.step)})
+    master = {k: v for k, v in (("stepSize", None if experiment.step is None else _number(experiment.step)),
+                                ("mode", experiment.mode),
+                                ("warmUp", _number(experiment.warm_up) if experiment.warm_up else None))
+              if v is not None}
+    if master:
+        etree.SubElement(_annotation(default, EXPERIMENT_ANNOTATION), f"{{{NS['sc']}}}Master", master)
+
+
 def _ssd(system: System, name: str, fmus: dict[Path, str], ssv_files: dict[str, str],
          experiment: Experiment):
     """The system's SSD root element."""
-    # every namespace declared on the root: libcosim's reader takes a declaration inside
-    # its annotation for one more element
+    # every namespace declared on the root: libcosim's reader (a property tree) would take
+    # an xmlns attribute on osp:Algorithm for one more algorithm element and refuse it
     root = etree.Element(f"{{{SSD}}}SystemStructureDescription",
                          {"version": "1.0", "name": identifiers([name])[name],
                           "generationTool": "suspension-cosim orchestrator"}, nsmap=NS)
@@ -149,21 +184,7 @@ def _ssd(system: System, name: str, fmus: dict[Path, str], ssv_files: dict[str, 
                         endElement=dst, endConnector=inp)
             if conn.transforms:
                 _sub(link, "ssc", "LinearTransformation", factor=repr(conn.factor), offset=repr(conn.offset))
-    if experiment.step is not None:  # first: OMSimulator reads only the first ssc:Annotation of a System
-        information = etree.SubElement(etree.SubElement(_annotation(top, OMS_ANNOTATION), f"{{{NS['oms']}}}Annotations"),
-                                       f"{{{NS['oms']}}}SimulationInformation")
-        etree.SubElement(information, f"{{{NS['oms']}}}FixedStepMaster",
-                         {"description": "oms-ma", "stepSize": _number(experiment.step), "relativeTolerance": "0.0001"})
-    # an ssc:Annotation holds one element: each list in a container element
-    if system.unconnected:
-        listed = etree.SubElement(_annotation(top, UNCONNECTED_ANNOTATION), f"{{{NS['sc']}}}UnconnectedInputs")
-        for input_name in sorted(system.unconnected):
-            etree.SubElement(listed, f"{{{NS['sc']}}}Unconnected", {"input": input_name})
-    renamed = {original: given for original, given in ids.items() if given != original}
-    if renamed:
-        listed = etree.SubElement(_annotation(top, NAMES_ANNOTATION), f"{{{NS['sc']}}}Names")
-        for original, given in renamed.items():
-            etree.SubElement(listed, f"{{{NS['sc']}}}Name", {"element": given, "name": original})
+    _system_annotations(top, system, ids, experiment.step)
     if enumerations:
         listed = _sub(root, "ssd", "Enumerations")
         for type_name, declared in enumerations.items():
@@ -181,18 +202,7 @@ def _ssd(system: System, name: str, fmus: dict[Path, str], ssv_files: dict[str, 
             scale = {} if base is None else {k: _number(getattr(base, k)) for k, default in
                                              (("factor", 1.0), ("offset", 0.0)) if getattr(base, k) != default}
             _sub(unit, "ssc", "BaseUnit", **exponents, **scale)
-    default = _sub(root, "ssd", "DefaultExperiment",
-                   startTime=None if experiment.start_time is None else _number(experiment.start_time),
-                   stopTime=None if experiment.stop_time is None else _number(experiment.stop_time))
-    if experiment.step is not None:
-        algorithm = etree.SubElement(_annotation(default, OSP_ANNOTATION), f"{{{NS['osp']}}}Algorithm")
-        etree.SubElement(algorithm, f"{{{NS['osp']}}}FixedStepAlgorithm", {"baseStepSize": _number(experiment.step)})
-    master = {k: v for k, v in (("stepSize", None if experiment.step is None else _number(experiment.step)),
-                                ("mode", experiment.mode),
-                                ("warmUp", _number(experiment.warm_up) if experiment.warm_up else None))
-              if v is not None}
-    if master:
-        etree.SubElement(_annotation(default, EXPERIMENT_ANNOTATION), f"{{{NS['sc']}}}Master", master)
+    _default_experiment(root, experiment)
     return root
 
 
