@@ -138,3 +138,23 @@ def test_an_include_row_holds_only_from_and_include(tmp_path):
     assert refusal(tmp_path, '[[variables]]\nfrom = "shared"\ninclude = ["p"]\nvr = 9\n', {"shared": SHARED}) == (
         "models/M/variables.toml: variables[0]: an include row has exactly the keys 'from' (a table in "
         "models/common) and 'include' (the names to take from it), not ['from', 'include', 'vr']")
+
+
+def test_an_enumeration_gets_an_integer_alias_after_all_declared_variables(tmp_path):
+    from lxml import etree
+    model = fmu_build.load_model(write_tables(tmp_path, MODE + parameter("mode", 3, 'type = "Mode"')
+                                              + parameter("p", 2), {}))
+    described = etree.fromstring(fmu_build.model_description(model))
+    variables = described.findall("ModelVariables/ScalarVariable")
+    assert [v.get("name") for v in variables] == ["mode", "p", "mode_code"]
+    alias = variables[-1]
+    assert alias.get("valueReference") == "3" and alias.get("causality") == "parameter"
+    assert alias[0].tag == "Integer" and alias[0].attrib == {"min": "1", "max": "2", "start": "1"}
+    assert "1 = on, 2 = off" in alias.get("description")
+    assert "mode_code" not in fmu_build.variables_header(model)  # one value in C: the enumeration's
+
+
+def test_a_variable_named_like_an_enumerations_alias_is_refused(tmp_path):
+    assert refusal(tmp_path, MODE + parameter("mode", 3, 'type = "Mode"') + parameter("mode_code", 4), {}) == (
+        "models/M/variables.toml: variable 'mode_code' takes the name of the Integer alias of the enumeration "
+        "'mode' (see integer_aliases); rename it")
