@@ -22,6 +22,13 @@ from the states and the derivatives hook. `model.event_indicators` names the
 model's state-event indicators (C enum Z_<name>), their count being
 numberOfEventIndicators.
 
+Every Enumeration variable also appears as an Integer alias `<name>_code` (same
+value reference, listed after all declared variables, so the declared ones keep
+their indices): FMI 2.0 makes Integer and Enumeration one base type for value
+references, and importers that skip Enumerations (libcosim, ecos) can set or read
+the alias with fmi2SetInteger/fmi2GetInteger. Nothing is declared twice: the
+alias is derived here from the enumeration's declaration.
+
     python models/fmu_build.py models/QuarterCarPassive --out fmus
 """
 
@@ -374,6 +381,9 @@ def _parse_variables(model: Model, declarations: list[Declaration], table: str) 
             _require(bound is not None and bound.type == "Real" and bound.causality == "parameter"
                      and bound.min is not None and bound.min > 0, table,
                      f"variable '{v.name}': limit names '{v.limit}', which is not a Real parameter with min > 0")
+    for alias, v in integer_aliases(model):
+        _require(alias not in by_name, table, f"variable '{alias}' takes the name of the Integer alias of "
+                 f"the enumeration '{v.name}' (see integer_aliases); rename it")
     if model.states:
         step = by_name.get("integrator_step")
         _require(step is not None and step.type == "Real" and step.causality == "parameter", table,
@@ -402,6 +412,20 @@ def _add_state_variables(model: Model, by_name: dict, table: str, slots: dict) -
         var.slot = slots["Real"]
         slots["Real"] += 1
         model.variables.append(var)
+
+
+#: What an enumeration's Integer alias is called: `<variable name><ALIAS_SUFFIX>`.
+ALIAS_SUFFIX = "_code"
+
+
+def integer_aliases(model: Model) -> list[tuple[str, Variable]]:
+    """(alias name, its enumeration variable) for every Enumeration variable, in table order."""
+    return [(v.name + ALIAS_SUFFIX, v) for v in model.variables if v.type not in BASIC_TYPES]
+
+
+def _alias_description(model: Model, v: Variable) -> str:
+    items = ", ".join(f"{item['value']} = {item['name']}" for item in model.types[v.type]["items"])
+    return f"{v.name} as an Integer, for importers without Enumeration support: {items}"
 
 
 # ---------------------------------------------------------------- C code
@@ -546,9 +570,13 @@ def model_description(model: Model) -> bytes:
             "startTime": _fmt(float(model.experiment.get("start", 0.0))),
             "stopTime": _fmt(float(model.experiment.get("stop", 1.0))),
             "stepSize": _fmt(float(model.experiment.get("step", 1e-3)))})
+    # each Integer alias as a Variable of its own, at its own index (after every declared variable)
+    aliases = [replace(v, name=name, type="Integer", description=_alias_description(model, v),
+                       index=len(model.variables) + k + 1) for k, (name, v) in enumerate(integer_aliases(model))]
+    described = model.variables + aliases
     mv = etree.SubElement(root, "ModelVariables")
     by_name = {v.name: v for v in model.variables}
-    for v in model.variables:
+    for v in described:
         attrs = {"name": v.name, "valueReference": str(v.vr), "description": v.description,
                  "causality": v.causality, "variability": v.variability}
         if v.initial and v.causality != "input":
@@ -573,7 +601,7 @@ def model_description(model: Model) -> bytes:
             tattrs["derivative"] = str(by_name[v.derivative_of].index)
         etree.SubElement(sv, element, tattrs)
     ms = etree.SubElement(root, "ModelStructure")
-    outputs = [v for v in model.variables if v.causality == "output"]
+    outputs = [v for v in described if v.causality == "output"]
     states = [by_name[s].index for s in model.states]
     derivatives = [by_name[f"der({s})"] for s in model.states]
     if outputs:  # an output depends on the states (for Model Exchange) and on its declared inputs
@@ -585,7 +613,7 @@ def model_description(model: Model) -> bytes:
         der_el = etree.SubElement(ms, "Derivatives")
         for v in derivatives:
             etree.SubElement(der_el, "Unknown", index=str(v.index))
-    initial_unknowns = [v for v in model.variables
+    initial_unknowns = [v for v in described
                         if v.causality in ("output", "calculatedParameter") and v.initial == "calculated"]
     initial_unknowns += [by_name[s] for s in model.states] + derivatives
     if initial_unknowns:
