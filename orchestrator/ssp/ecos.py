@@ -90,9 +90,8 @@ def _frame(csv: Path, t0: float, h: float) -> pd.DataFrame:
         if match is None:
             raise SimulationError(f"ecos wrote an unexpected CSV column '{name}'")
         columns[name] = f"{match['component']}.{match['variable']}"
-    frame = raw.drop(columns=["time"]).rename(columns=columns)
-    frame.insert(0, "time", t0 + h * raw["iterations"].to_numpy())
-    return frame.drop(columns=["iterations"])
+    values = raw.drop(columns=["time", "iterations"]).rename(columns=columns)
+    return pd.concat([pd.DataFrame({"time": t0 + h * raw["iterations"].to_numpy()}), values], axis=1)
 
 
 def run_ecos(ssp, stop_time: float, step: float, start_time: float = 0.0,
