@@ -4,8 +4,8 @@ PyPI's libcosimpy) and ecos, against the orchestrator.
 - Every FMU alone, with its defaults, for 5 s: libcosim and the orchestrator
   give the same outputs (the inputs stay at their start values, so when an
   output is read does not matter).
-- condB's systems, one of ch3 (an enumeration parameter) and one of ch7 (a half
-  car with the Pade delay: three enumeration parameters), exported with
+- every system of condB, ch3 (one with an enumeration parameter) and ch7 (half
+  cars with the Pade delay: enumeration parameters), exported with
   `export_scenario` and loaded unchanged by libcosim's SSP loader
   (`CosimExecution.from_ssp_file`, its master and step from the archive's
   annotation) and by ecos, against the orchestrator in Jacobi mode without
@@ -58,10 +58,10 @@ NANOSECONDS = 1e9     # libcosim's time unit
 COND_B = ROOT / "scenarios" / "condB.toml"
 #: No warm-up, so that the archive's recorded interval starts at 0 as the reference run does.
 OVERRIDES = ["simulation.warmup=0.0"]
-SYSTEMS = [(COND_B, spec.name) for spec in loader.load(COND_B, OVERRIDES).systems] + [
-    (ROOT / "scenarios" / "ch3.toml", "passive-asymmetric"),
-    (ROOT / "scenarios" / "ch7.toml", "AC-in-pade"),
-]
+#: "scenario/system" -> (scenario, system): every system of condB, ch3 and ch7
+SYSTEMS = {f"{path.stem}/{spec.name}": (path, spec.name)
+           for path in (COND_B, ROOT / "scenarios" / "ch3.toml", ROOT / "scenarios" / "ch7.toml")
+           for spec in loader.load(path, OVERRIDES).systems}
 
 #: Defaults that depend on what libcosim does not pass: the Road's profile length
 #: follows the stop time, which libcosim leaves undefined; both are given one.
@@ -131,8 +131,9 @@ def test_every_fmu_alone_with_its_defaults_in_libcosim_equals_the_orchestrator(m
 @pytest.fixture(scope="module")
 def archives(tmp_path_factory):
     out = tmp_path_factory.mktemp("libcosim")
-    return {name: export_scenario(path, out / f"{name}.ssp", system_name=name, seed=1, overrides=OVERRIDES)
-            for path, name in SYSTEMS}
+    return {key: export_scenario(path, out / f"{key.replace('/', '-')}.ssp", system_name=name, seed=1,
+                                 overrides=OVERRIDES)
+            for key, (path, name) in SYSTEMS.items()}
 
 
 def reference(archive) -> tuple[System, pd.DataFrame, float]:
@@ -173,7 +174,7 @@ def tyre_load_read_before_set(ours: pd.DataFrame, car: Component) -> np.ndarray:
     return parameters["Kt"] * (road_height - wheel) + parameters["Ct"] * (road_velocity - wheel_velocity)
 
 
-@pytest.mark.parametrize("name", [name for _, name in SYSTEMS])
+@pytest.mark.parametrize("name", SYSTEMS)
 def test_exported_ssp_in_libcosim_equals_the_orchestrator_in_jacobi_mode(name, archives, tmp_path):
     archive = archives[name]
     system, ours, step = reference(archive)
@@ -202,7 +203,7 @@ def test_exported_ssp_in_libcosim_equals_the_orchestrator_in_jacobi_mode(name, a
             assert within_rms(expected, theirs[column]) <= RMS_TOLERANCE, f"{column} ({kind})"
             compared[kind] += 1
     assert compared["states"] > 0
-    if name == "passive":
+    if name == "condB/passive":
         assert compared["tyre law"] == 1  # the law above was checked, not skipped
     # the comparison is not blind: the orchestrator's own feedthrough values, read after
     # the new inputs are set, differ from libcosim's by far more
@@ -210,7 +211,7 @@ def test_exported_ssp_in_libcosim_equals_the_orchestrator_in_jacobi_mode(name, a
         assert within_rms(after_step["car.tyre_load"], theirs["car.tyre_load"]) > 1e3 * RMS_TOLERANCE
 
 
-@pytest.mark.parametrize("name", [name for _, name in SYSTEMS])
+@pytest.mark.parametrize("name", SYSTEMS)
 def test_exported_ssp_in_ecos_equals_the_orchestrator_in_jacobi_mode(name, archives):
     archive = archives[name]
     system, ours, step = reference(archive)
@@ -234,7 +235,7 @@ def test_exported_ssp_in_ecos_equals_the_orchestrator_in_jacobi_mode(name, archi
 
 def test_the_enumerations_of_the_ch7_system_are_set_through_their_aliases(archives):
     """A libcosim user can choose the rear input and the Pade kind: the archive sets them."""
-    execution = CosimExecution.from_ssp_file(str(archives["AC-in-pade"]))
+    execution = CosimExecution.from_ssp_file(str(archives["ch7/AC-in-pade"]))
     observer = CosimObserver.create_last_value()
     execution.add_observer(observer)
     assert execution.step(1)
@@ -242,6 +243,6 @@ def test_the_enumerations_of_the_ch7_system_are_set_through_their_aliases(archiv
     references = {v.name.decode(): v.reference for v in execution.slave_variables(car)}
     values = dict(zip(("rear_input_code", "pade_kind_code"),
                       observer.last_integer_values(car, [references["rear_input_code"], references["pade_kind_code"]])))
-    expected = load_ssp(archives["AC-in-pade"]).component("car").parameters
+    expected = load_ssp(archives["ch7/AC-in-pade"]).component("car").parameters
     assert values == {"rear_input_code": expected["rear_input"], "pade_kind_code": expected["pade_kind"]}
     assert values["rear_input_code"] != 1  # pade, not the default
