@@ -65,7 +65,11 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=21, help="timed runs of each design (default 21)")
     parser.add_argument("--sweep-runs", type=int, default=1, help="timed runs of the whole Fig 4.3 sweep "
                                                                   "(default 1, after no warm-up; 0 skips it)")
+    parser.add_argument("--quick", action="store_true",
+                        help="one short run of each part, as tests/test_benchmarks_quick.py runs it (the timings mean nothing)")
     args = parser.parse_args()
+    if args.quick:
+        args.runs, args.sweep_runs = 1, 0
 
     t0 = time.perf_counter()
     result = table_9_1()
@@ -74,7 +78,7 @@ def main() -> None:
           f"first call in this process {1e3 * (time.perf_counter() - t0):.1f} ms")
     report("Table 9.1 limited-state design", *timed(table_9_1, args.runs), budget=BUDGET_MS)
     report("five-gain full-state design (Riccati)", *timed(five_gain, args.runs))
-    point_runs = max(3, args.runs // 4)
+    point_runs = 1 if args.quick else max(3, args.runs // 4)
     for law in sweep.FIG43_LAWS:
         report(f"Fig 4.3 point, {law}, q1 = 300",
                *timed(lambda: sweep.equal_workspace(law, [300.0]), point_runs))

@@ -85,7 +85,12 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=5, help="timed designs per route and side (default 5)")
     parser.add_argument("--before", default=BFGS, metavar="REV", help=f"the tree to compare with (default {BFGS})")
     parser.add_argument("--measure", action="store_true", help=argparse.SUPPRESS)  # one side, as JSON
+    parser.add_argument("--quick", action="store_true",
+                        help="one design per route in this tree and in HEAD, as tests/test_benchmarks_quick.py "
+                             "runs it (the timings mean nothing)")
     args = parser.parse_args()
+    if args.quick:
+        args.runs, args.before = 1, "HEAD"
     if args.measure:
         json.dump(measure(args.runs), sys.stdout)
         return
@@ -102,6 +107,8 @@ def main() -> None:
         rows.append({"route": name, "before_ms": b["median_ms"] if b else "", "after_ms": a["median_ms"],
                      "before_converged": b["converged"] if b else "", "after_converged": a["converged"],
                      "before_J": b["J"] if b else "", "after_J": a["J"]})
+    if args.quick:  # a quick run's figures would overwrite the real ones
+        return
     out = ROOT / "results" / "bench" / "bench_design_routes.csv"
     out.parent.mkdir(parents=True, exist_ok=True)
     with out.open("w", newline="") as f:

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -47,16 +48,25 @@ def exact():
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--runs", type=int, default=7, help="timed runs of each design (default 7)")
+    parser.add_argument("--quick", action="store_true",
+                        help="one short run of each part, as tests/test_benchmarks_quick.py runs it (the timings mean nothing)")
     args = parser.parse_args()
+    if args.quick:
+        args.runs = 1
 
     d = k_au()
     print(f"K_AU design: J = {d.J:.6f}, |grad| = {d.grad_norm:.2e}, converged {d.converged}, "
           f"{d.iterations} iterations\n{np.array2string(d.K, precision=4, suppress_small=True)}")
+    t0 = time.perf_counter()
     e = exact()
+    exact_ms = 1e3 * (time.perf_counter() - t0)
     print(f"exact-delay design: J_exact = {e.J:.6f}, |grad| = {e.grad_norm:.2e}, converged {e.converged}, "
           f"{e.iterations} iterations\n{np.array2string(e.K, precision=4, suppress_small=True)}")
     report("K_AU design (uncorrelated, limited state)", *timed(k_au, args.runs))
-    report("exact-delay design (q = 5000, 400)", *timed(exact, args.runs))
+    if args.quick:  # the design takes seconds: its one call above is the quick mode's one run
+        report("exact-delay design (q = 5000, 400)", exact_ms, [exact_ms])
+    else:
+        report("exact-delay design (q = 5000, 400)", *timed(exact, args.runs))
     model = ch.design_model("active", "exact")
     report("exact-delay index + gradient at K_AC",
            *timed(lambda: ch.exact_delay_index(model, K_AC, q_tyre=5000.0, q_suspension=400.0), 10 * args.runs))

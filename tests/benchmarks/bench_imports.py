@@ -50,7 +50,10 @@ def wall_time(*args: str) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=7)
-    repeats = parser.parse_args().repeats
+    parser.add_argument("--quick", action="store_true",
+                        help="one short run of each part, as tests/test_benchmarks_quick.py runs it (the timings mean nothing)")
+    args = parser.parse_args()
+    repeats = 1 if args.quick else args.repeats
     start_up = set(top_level_imports("-c", "pass"))
     bare = statistics.median(wall_time("-c", "pass") for _ in range(repeats))
     print(f"{'':32} {'imports (s)':>12} {'process (s)':>12}   < {GOAL} s")

@@ -87,7 +87,7 @@ def run_master(engine: str, duration: float) -> tuple[float, np.ndarray]:
 def run_ecos(duration: float):
     """Wall seconds of ecos on the exported SSP (its CSV written and read back, as a user would)."""
     import tempfile
-    from orchestrator.ssp import ecos, archive as ssp
+    from orchestrator.ssp import ecos, export as ssp
     try:
         ecos.ecos_executable()
     except ecos.EcosUnavailable as exc:

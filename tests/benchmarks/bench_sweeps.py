@@ -34,9 +34,15 @@ sys.path.insert(0, str(ROOT))  # run from anywhere without installing
 EXACT_BUDGET_S = 5.0
 SPEEDUP_TARGET = 1.8
 
-GRID = ('sweeps.fig32.axes={ "parameters.Ks" = { from = 1000.0, to = 40000.0, points = 40 }, '
-        '"parameters.d" = { from = 0.1, to = 2.0, points = 25 } }')
-CONTOUR = 'sweeps.fig33.axes={ "parameters.Ks" = { from = 1000.0, to = 40000.0, points = 1000 } }'
+
+
+def grid_override(springs: int, dampings: int) -> str:
+    return (f'sweeps.fig32.axes={{ "parameters.Ks" = {{ from = 1000.0, to = 40000.0, points = {springs} }}, '
+            f'"parameters.d" = {{ from = 0.1, to = 2.0, points = {dampings} }} }}')
+
+
+def contour_override(springs: int) -> str:
+    return f'sweeps.fig33.axes={{ "parameters.Ks" = {{ from = 1000.0, to = 40000.0, points = {springs} }} }}'
 
 
 def timed(fn, runs: int) -> list[float]:
@@ -61,20 +67,28 @@ def main() -> int:
     parser.add_argument("--runs", type=int, default=5, help="runs of each frequency-domain sweep (default 5)")
     parser.add_argument("--cosim-runs", type=int, default=3, help="runs of the co-simulated sweep per worker count")
     parser.add_argument("--points", type=int, default=24, help="points of the co-simulated sweep (default 24)")
+    parser.add_argument("--quick", action="store_true",
+                        help="one run of each part on 4 points, as tests/test_benchmarks_quick.py runs it "
+                             "(the timings mean nothing; nothing is written)")
     args = parser.parse_args()
+    if args.quick:
+        args.runs, args.cosim_runs, args.points = 1, 1, 4
     rows = []
 
-    sc = loader.load(ROOT / "scenarios" / "ch3-contour.toml", [GRID, CONTOUR])
+    springs, dampings = (8, 5) if args.quick else (40, 25)
+    sc = loader.load(ROOT / "scenarios" / "ch3-contour.toml",
+                     [grid_override(springs, dampings), contour_override(springs * dampings)])
     grid = next(s for s in sc.sweeps if s.name == "fig32")
     contour = next(s for s in sc.sweeps if s.name == "fig33")
-    assert len(grid.cases) == 1000 and len(contour.cases) == 1000
+    assert len(grid.cases) == springs * dampings and len(contour.cases) == springs * dampings
+    points = springs * dampings
     design_sweep.run(grid, sc, Executor())  # warm-up: imports, FMU descriptions
     times = timed(lambda: design_sweep.run(grid, sc, Executor()), args.runs)
-    line("1000-point exact grid, passive car (Ks x d)", times, EXACT_BUDGET_S)
-    rows.append(("exact grid 1000 points", statistics.median(times), EXACT_BUDGET_S))
+    line(f"{points}-point exact grid, passive car (Ks x d)", times, EXACT_BUDGET_S)
+    rows.append((f"exact grid {points} points", statistics.median(times), EXACT_BUDGET_S))
     times = timed(lambda: design_sweep.run(contour, sc, Executor()), args.runs)
-    line("1000-point exact contour (d solved for SWS = 0.029 m)", times, EXACT_BUDGET_S)
-    rows.append(("exact contour 1000 points", statistics.median(times), EXACT_BUDGET_S))
+    line(f"{points}-point exact contour (d solved for SWS = 0.029 m)", times, EXACT_BUDGET_S)
+    rows.append((f"exact contour {points} points", statistics.median(times), EXACT_BUDGET_S))
 
     ratios = [round(1.0 - 0.9 * k / (args.points // 2 - 1), 6) for k in range(args.points // 2)]
     sw = loader.load(ROOT / "scenarios" / "ch5-switchable.toml", [
@@ -102,11 +116,13 @@ def main() -> int:
           "workload's ceiling here)", flush=True)
     rows.append(("control: the same points in two independent processes / 1 worker", medians[1] / split, ""))
     # The machine's own ceiling: the same fixed busy loop in 1 process, then in 2 at once.
-    control = _machine_scaling()
+    control = _machine_scaling(n=100_000, runs=1) if args.quick else _machine_scaling()
     print(f"{'control: a busy loop in 2 processes against 1 (machine)':<58} {control:.2f}x  (the most any pool "
           "can get here)", flush=True)
     rows.append(("control: machine scaling, 2 processes / 1", control, ""))
 
+    if args.quick:  # a quick run's figures would overwrite the real ones
+        return 0
     out = ROOT / "results" / "bench"
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "bench_sweeps.csv", "w", newline="") as f:
