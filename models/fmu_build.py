@@ -479,6 +479,12 @@ def variables_header(model: Model) -> str:
     out.append(f"enum {{ FMU_N_LIMITS = {len(limits)} }};")
     if limits:  # C has no empty arrays: without limits the model points nowhere
         out.append("static const FmuLimit FMU_LIMITS[] = {" + ", ".join(limits) + "};")
+    # every computed Real the runtime checks for NaN and Inf after computing the outputs (the generated
+    # state and derivative variables are checked when they are filled, on demand)
+    results = [str(k) for k, v in enumerate(model.variables) if _is_result(model, v)]
+    out.append(f"enum {{ FMU_N_RESULTS = {len(results)} }};")
+    if results:
+        out.append("static const int FMU_RESULTS[] = {" + ", ".join(results) + "};")
     if model.states:  # the Real slots of each state's variable and of its derivative's
         real = {v.name: v.slot for v in model.variables}
         out.append("static const int FMU_STATE_SLOTS[] = {" + ", ".join(str(real[s]) for s in model.states) + "};")
@@ -486,6 +492,13 @@ def variables_header(model: Model) -> str:
                    + ", ".join(str(real[f"der({s})"]) for s in model.states) + "};")
     out += ["", "#endif", ""]
     return "\n".join(out)
+
+
+def _is_result(model: Model, v: Variable) -> bool:
+    """A Real the model computes (output, local, calculated parameter) other than a generated state or
+    derivative variable."""
+    generated = v.derivative_of is not None or (v.name in model.states and v.vr >= STATE_VR)
+    return v.basic_type == "Real" and v.causality in ("output", "local", "calculatedParameter") and not generated
 
 
 def amalgamation(model: Model) -> str:
@@ -505,8 +518,8 @@ static const FmuModel fmu_model = {{
     FMU_N_STATES, FMU_N_DISCRETE, {step},
     {"FMU_STATE_SLOTS, FMU_DERIVATIVE_SLOTS" if model.states else "NULL, NULL"}, FMU_N_EVENT_INDICATORS,
     {model.max_output_derivative_order},
-    &model_hooks,
     {"FMU_LIMITS" if any(v.limit for v in model.variables) else "NULL"}, FMU_N_LIMITS,
+    {"FMU_RESULTS" if any(_is_result(model, v) for v in model.variables) else "NULL"}, FMU_N_RESULTS,
 }};
 
 static const FmuModel *fmu_the_model(void) {{ return &fmu_model; }}

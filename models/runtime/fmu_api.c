@@ -104,6 +104,10 @@ static fmi2Status fmu_get_values(fmi2Component c, const char *call, FmuType type
     for (size_t k = 0; k < n; k++) {
         const FmuVariable *v = fmu_variable(m, vr[k], type, call);
         if (!v) return fmi2Error;
+        if (m->states_unexposed && fmu_is_state_variable(m->model, v) && m->prepared && m->state != FMU_ERROR) {
+            status = fmu_worst(status, fmu_expose_states(m, call));
+            if (status > fmi2Warning) return status;
+        }
         fmu_copy_out(m, v, values, k);
     }
     return status;
@@ -114,11 +118,15 @@ static fmi2Status fmu_set_values(fmi2Component c, const char *call, FmuType type
     INSTANCE(c);
     REQUIRE(call, LEGAL_SET);
     REQUIRE_ARG(n == 0 || (vr && values), call, "vr and value");
+    int changed = 0;
     for (size_t k = 0; k < n; k++) {
         const FmuVariable *v = fmu_variable(m, vr[k], type, call);
-        if (!v || !fmu_settable(m, v, call) || !fmu_copy_in(m, v, values, k, call)) return fmi2Error;
+        if (!v || !fmu_settable(m, v, call)) return fmi2Error;
+        if (fmu_same_value(m, v, values, k)) continue; /* the outputs computed from it still hold */
+        if (!fmu_copy_in(m, v, values, k, call)) return fmi2Error;
+        changed = 1;
     }
-    m->outputs_stale = 1;
+    if (changed) m->outputs_stale = 1;
     return fmi2OK;
 }
 
@@ -305,10 +313,10 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
         if (!v) return fmi2Error;
         if (v->causality != FMU_OUTPUT)
             return fmu_fail(m, "fmi2GetRealOutputDerivatives: '%s' is not an output", v->name);
-        if (order[k] < 1 || order[k] > m->model->max_output_derivative_order || !m->model->hooks->output_derivative)
+        if (order[k] < 1 || order[k] > m->model->max_output_derivative_order || !model_hooks.output_derivative)
             return fmu_fail(m, "fmi2GetRealOutputDerivatives: order %d for '%s' is outside 1..%d", (int)order[k],
                             v->name, m->model->max_output_derivative_order);
-        status = fmu_worst(status, m->model->hooks->output_derivative(m, v->slot, (int)order[k], &value[k]));
+        status = fmu_worst(status, model_hooks.output_derivative(m, v->slot, (int)order[k], &value[k]));
         if (status > fmi2Warning) return fmu_hook_failed(m, "fmi2GetRealOutputDerivatives", "output_derivative", status);
     }
     return status;

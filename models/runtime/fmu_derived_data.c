@@ -32,7 +32,7 @@ static uint64_t fmu_parameter_hash(const FmuInstance *m) {
 }
 
 static void fmu_release(FmuInstance *m) {
-    if (m->prepared && m->model->hooks->release) m->model->hooks->release(m);
+    if (m->prepared && model_hooks.release) model_hooks.release(m);
     m->prepared = 0;
     m->model_data = NULL;
 }
@@ -42,9 +42,9 @@ static fmi2Status fmu_prepare(FmuInstance *m, const char *call) {
     fmi2Status status = fmi2OK;
     if (m->prepared && m->prepared_for == h) return fmi2OK;
     fmu_release(m);
-    if (m->model->hooks->prepare) status = m->model->hooks->prepare(m);
+    if (model_hooks.prepare) status = model_hooks.prepare(m);
     if (status > fmi2Warning) {
-        if (m->model->hooks->release) m->model->hooks->release(m);
+        if (model_hooks.release) model_hooks.release(m);
         m->model_data = NULL;
         return fmu_hook_failed(m, call, "prepare", status);
     }

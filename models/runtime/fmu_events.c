@@ -17,10 +17,10 @@ static fmi2Status fmu_discrete_change_due(FmuInstance *m, const char *call, int 
     double *memory = m->trial, *states = m->trial + md->n_discrete;
     fmi2Status status;
     *due = 0;
-    if (!md->hooks->before_substep) return fmi2OK;
+    if (!model_hooks.before_substep) return fmi2OK;
     if (md->n_discrete) memcpy(memory, m->discrete, md->n_discrete * sizeof(double));
     if (md->n_states) memcpy(states, m->x, md->n_states * sizeof(double));
-    status = md->hooks->before_substep(m, m->time, m->x);
+    status = model_hooks.before_substep(m, m->time, m->x);
     *due = (md->n_discrete && memcmp(memory, m->discrete, md->n_discrete * sizeof(double)) != 0) ||
            (md->n_states && memcmp(states, m->x, md->n_states * sizeof(double)) != 0);
     if (md->n_discrete) memcpy(m->discrete, memory, md->n_discrete * sizeof(double));
@@ -37,14 +37,14 @@ static fmi2Status fmu_new_discrete_states(FmuInstance *m, fmi2EventInfo *info) {
     fmi2Status status = fmi2OK;
     double next = HUGE_VAL;
     int states_changed = 0;
-    if (md->hooks->before_substep) {
+    if (model_hooks.before_substep) {
         double *states = m->trial + md->n_discrete;
         if (md->n_states) memcpy(states, m->x, md->n_states * sizeof(double));
-        status = md->hooks->before_substep(m, m->time, m->x);
+        status = model_hooks.before_substep(m, m->time, m->x);
         if (status > fmi2Warning) return fmu_hook_failed(m, "fmi2NewDiscreteStates", "before_substep", status);
         states_changed = md->n_states && memcmp(states, m->x, md->n_states * sizeof(double)) != 0;
     }
-    if (md->hooks->next_event_time) next = md->hooks->next_event_time(m);
+    if (model_hooks.next_event_time) next = model_hooks.next_event_time(m);
     m->outputs_stale = 1;
     info->newDiscreteStatesNeeded = fmi2False;
     info->terminateSimulation = fmi2False;
@@ -101,7 +101,7 @@ static fmi2Status fmu_get_derivatives(FmuInstance *m, fmi2Real dx[], size_t n) {
     const char *call = "fmi2GetDerivatives";
     if (!fmu_vector_length_ok(m, call, "nx", n, m->model->n_states, dx)) return fmi2Error;
     if (!n) return fmi2OK;
-    m->model->hooks->derivatives(m, m->time, m->x, dx);
+    model_hooks.derivatives(m, m->time, m->x, dx);
     for (size_t k = 0; k < n; k++)
         if (!isfinite(dx[k]))
             return fmu_fail(m, "%s: the derivative of state %zu is %g at t = %.17g; check the parameters and "
@@ -113,7 +113,7 @@ static fmi2Status fmu_get_event_indicators(FmuInstance *m, fmi2Real z[], size_t 
     const char *call = "fmi2GetEventIndicators";
     if (!fmu_vector_length_ok(m, call, "ni", n, m->model->n_event_indicators, z)) return fmi2Error;
     if (!n) return fmi2OK;
-    m->model->hooks->event_indicators(m, m->time, m->x, z);
+    model_hooks.event_indicators(m, m->time, m->x, z);
     for (size_t k = 0; k < n; k++)
         if (!isfinite(z[k])) return fmu_fail(m, "%s: event indicator %zu is %g", call, k, z[k]);
     return fmi2OK;

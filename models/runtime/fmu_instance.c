@@ -99,6 +99,7 @@ static void fmu_to_instantiated(FmuInstance *m) {
     m->stop_time = 0.0;
     m->stop_time_defined = 0;
     m->outputs_stale = 1;
+    m->states_unexposed = 1;
     m->state = FMU_INSTANTIATED;
 }
 
@@ -160,7 +161,7 @@ static FmuInstance *fmu_instantiate(fmi2String name, fmi2Type type, fmi2String g
     m->x = fmu_calloc(m, md->n_states, sizeof(double));
     m->discrete = fmu_calloc(m, md->n_discrete, sizeof(double));
     m->input_derivatives = fmu_calloc(m, md->n_real * FMU_MAX_INPUT_DERIVATIVE_ORDER, sizeof(double));
-    m->work = fmu_calloc(m, 5 * md->n_states, sizeof(double));
+    m->work = fmu_calloc(m, md->n_states, sizeof(double));
     m->trial = fmu_calloc(m, md->n_discrete + md->n_states, sizeof(double));
     if (!m->name || (md->n_real && (!m->r || !m->input_derivatives)) || (md->n_integer && !m->i) ||
         (md->n_boolean && !m->b) || (md->n_string && !m->s) ||

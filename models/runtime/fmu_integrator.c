@@ -5,18 +5,22 @@
  * stop a diverging response.
  */
 
+/* One RK4 step of the model's FMU_N_STATES states: the count a constant and
+   the stages on the stack, so the compiler unrolls the loops and inlines
+   the derivatives hook (model_hooks, same translation unit) into each stage. */
+enum { FMU_RK4_N = FMU_N_STATES > 0 ? FMU_N_STATES : 1 };
+
 static void fmu_rk4(FmuInstance *m, double t, double h) {
-    size_t n = m->model->n_states;
-    double *k1 = m->work, *k2 = k1 + n, *k3 = k2 + n, *k4 = k3 + n, *xs = k4 + n;
+    double k1[FMU_RK4_N], k2[FMU_RK4_N], k3[FMU_RK4_N], k4[FMU_RK4_N], xs[FMU_RK4_N];
     double *x = m->x;
-    m->model->hooks->derivatives(m, t, x, k1);
-    for (size_t j = 0; j < n; j++) xs[j] = x[j] + 0.5 * h * k1[j];
-    m->model->hooks->derivatives(m, t + 0.5 * h, xs, k2);
-    for (size_t j = 0; j < n; j++) xs[j] = x[j] + 0.5 * h * k2[j];
-    m->model->hooks->derivatives(m, t + 0.5 * h, xs, k3);
-    for (size_t j = 0; j < n; j++) xs[j] = x[j] + h * k3[j];
-    m->model->hooks->derivatives(m, t + h, xs, k4);
-    for (size_t j = 0; j < n; j++) x[j] += h / 6.0 * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j]);
+    model_hooks.derivatives(m, t, x, k1);
+    for (int j = 0; j < FMU_N_STATES; j++) xs[j] = x[j] + 0.5 * h * k1[j];
+    model_hooks.derivatives(m, t + 0.5 * h, xs, k2);
+    for (int j = 0; j < FMU_N_STATES; j++) xs[j] = x[j] + 0.5 * h * k2[j];
+    model_hooks.derivatives(m, t + 0.5 * h, xs, k3);
+    for (int j = 0; j < FMU_N_STATES; j++) xs[j] = x[j] + h * k3[j];
+    model_hooks.derivatives(m, t + h, xs, k4);
+    for (int j = 0; j < FMU_N_STATES; j++) x[j] += h / 6.0 * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j]);
 }
 
 static int fmu_states_finite(const FmuInstance *m) {
@@ -30,7 +34,7 @@ static int fmu_states_finite(const FmuInstance *m) {
    so that the importer learns which variable, not only that one did. */
 static fmi2Status fmu_nonfinite_states(FmuInstance *m, double tc, double h) {
     const FmuVariable *v = NULL;
-    if (m->model->hooks->outputs && m->model->hooks->outputs(m, tc + h, m->x) <= fmi2Warning)
+    if (model_hooks.outputs && model_hooks.outputs(m, tc + h, m->x) <= fmi2Warning)
         v = fmu_nonfinite_result(m);
     m->outputs_stale = 1;
     if (!v)
@@ -100,11 +104,11 @@ static fmi2Status fmu_do_step(FmuInstance *m, double tc, double h) {
     for (size_t k = 0; k < substeps; k++) {
         double t = tc + h * (double)k / (double)substeps;
         double t_next = tc + h * (double)(k + 1) / (double)substeps;
-        if (md->hooks->before_substep) {
-            status = fmu_worst(status, md->hooks->before_substep(m, t, m->x));
+        if (model_hooks.before_substep) {
+            status = fmu_worst(status, model_hooks.before_substep(m, t, m->x));
             if (status > fmi2Warning) return fmu_hook_failed(m, "fmi2DoStep", "before_substep", status);
         }
-        if (md->n_states) fmu_rk4(m, t, t_next - t);
+        if (FMU_N_STATES) fmu_rk4(m, t, t_next - t);
     }
     if (!fmu_states_finite(m)) return fmu_nonfinite_states(m, tc, h);
     m->time = tc + h;

@@ -60,7 +60,10 @@ typedef enum {
 
 typedef struct FmuInstance FmuInstance;
 
-/* The physics of one model, defined in its model.c as `model_hooks`. */
+/* The physics of one model, defined in its model.c as `static const FmuHooks
+   model_hooks`. The runtime calls the hooks by that name, not through a
+   pointer: the FMU is one translation unit with model.c before the runtime,
+   so the compiler sees them and inlines the derivatives into the RK4 stages. */
 typedef struct FmuHooks {
     /* Build what derives from parameters only (e.g. a generated road). Called when
        leaving initialisation and after a state restore with other parameters. */
@@ -106,9 +109,10 @@ typedef struct {
     const int *derivative_slots; /* NULL when n_states == 0 */
     size_t n_event_indicators;
     int max_output_derivative_order;
-    const struct FmuHooks *hooks;
     const FmuLimit *limits;   /* checked after every step; NULL when n_limits == 0 */
     size_t n_limits;
+    const int *results;       /* index in variables of each computed Real (output, local, calculated */
+    size_t n_results;         /* parameter) but the generated state and derivative variables */
 } FmuModel;
 
 struct FmuInstance {
@@ -129,10 +133,11 @@ struct FmuInstance {
     double *x;                /* continuous states */
     double *discrete;         /* model memory saved with the FMU state */
     double *input_derivatives;/* [slot][order-1] for Real inputs */
-    double *work;             /* integrator workspace, 5 * n_states */
+    double *work;             /* n_states: the derivatives fmu_expose_states fills the variables from */
     double *trial;            /* n_discrete + n_states: a trial discrete update (Model Exchange step events) */
 
     int outputs_stale;        /* inputs or states changed since outputs were computed */
+    int states_unexposed;     /* the state and derivative variables lag the outputs: filled when read */
     void *model_data;         /* what prepare built; not part of the FMU state */
     int prepared;
     uint64_t prepared_for;    /* hash of the parameter values prepare saw */

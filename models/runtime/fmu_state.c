@@ -221,6 +221,7 @@ static fmi2Status fmu_state_read(FmuInstance *m, const unsigned char *p, size_t 
     m->state = (FmuLifecycle)hd.lifecycle;
     m->stop_time_defined = (int)hd.stop_time_defined;
     m->outputs_stale = (int)hd.outputs_stale;
+    m->states_unexposed = 1; /* the image need not hold them filled: filled again when read */
     m->start_time = hd.start_time;
     m->time = hd.time;
     m->stop_time = hd.stop_time;

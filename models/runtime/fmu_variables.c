@@ -107,6 +107,21 @@ static void fmu_copy_out(const FmuInstance *m, const FmuVariable *v, void *value
     }
 }
 
+/* Whether values[k] is what the variable holds, bit for bit (a String by
+   its text), so setting it changes nothing. */
+static int fmu_same_value(const FmuInstance *m, const FmuVariable *v, const void *values, size_t k) {
+    switch (v->type) {
+    case FMU_REAL: return memcmp(&m->r[v->slot], &((const fmi2Real *)values)[k], sizeof(fmi2Real)) == 0;
+    case FMU_INTEGER: return m->i[v->slot] == ((const fmi2Integer *)values)[k];
+    case FMU_BOOLEAN: return m->b[v->slot] == (((const fmi2Boolean *)values)[k] != fmi2False);
+    case FMU_STRING: {
+        const char *text = ((const fmi2String *)values)[k];
+        return m->s[v->slot] && strcmp(m->s[v->slot], text ? text : "") == 0;
+    }
+    }
+    return 0;
+}
+
 /* The variable's value = values[k], after the checks its type needs; 0 when
    refused (the instance has then failed, with a log line). */
 static int fmu_copy_in(FmuInstance *m, const FmuVariable *v, const void *values, size_t k, const char *call) {
