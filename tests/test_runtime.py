@@ -246,3 +246,39 @@ def test_input_derivatives_are_used_inside_a_step(make):
     e_held = np.max(np.abs(run(held, 200, h=1e-3)[:, 0] - reference))
     e_extr = np.max(np.abs(run(extrapolated, 200, h=1e-3, derivatives=True)[:, 0] - reference))
     assert e_extr < e_held / 20
+
+
+def test_state_variables_follow_the_states_in_co_simulation(make):
+    """The state and derivative variables Model Exchange declares are filled only when read (a step does not
+    pay for them), so each read must see the states and inputs as they are then: in initialisation, after a
+    step, and after an input changed the derivatives."""
+    inst = make()
+    inst.initialize(road_height=0.01, road_velocity=0.2)
+    states = ["wheel_displacement", "body_displacement", "wheel_velocity", "body_velocity"]
+    assert inst.get("z1", "z2", "z1_dot", "z2_dot") == inst.get(*states) == [0.01, 0.01, 0.2, 0.2]
+    for k in range(5):
+        x, v = road(k * H)
+        inst.slave.setReal([inst.vr["road_height"], inst.vr["road_velocity"]], [x, v])
+        inst.slave.doStep(k * H, H)
+    outputs = inst.get(*states, "wheel_acceleration", "body_acceleration")
+    assert inst.get("z1", "z2", "z1_dot", "z2_dot") == outputs[:4]
+    assert inst.get("der(z1)", "der(z2)", "der(z1_dot)", "der(z2_dot)") == outputs[2:]
+    inst.set(road_height=0.05)  # the tyre force, and with it the wheel's acceleration, change at once
+    wheel = inst.get("der(z1_dot)")
+    assert wheel != outputs[4:5] and wheel == inst.get("wheel_acceleration")
+
+
+def test_setting_an_input_to_its_value_keeps_the_outputs(make):
+    """A set that changes no value leaves the outputs as computed (they are not computed again), and one that
+    changes a value has them computed again before the next read."""
+    inst = make()
+    inst.initialize(road_height=0.01, road_velocity=0.2)
+    inst.slave.doStep(0.0, H)
+    before = inst.get(*OUTPUTS)
+    inst.set(road_height=0.01, road_velocity=0.2)
+    assert inst.get(*OUTPUTS) == before
+    inst.set(road_height=0.02)
+    after = inst.get(*OUTPUTS)
+    assert after[OUTPUTS.index("tyre_load")] != before[OUTPUTS.index("tyre_load")]
+    inst.set(road_height=0.01)
+    assert inst.get(*OUTPUTS) == before
