@@ -485,6 +485,11 @@ def variables_header(model: Model) -> str:
     out.append(f"enum {{ FMU_N_RESULTS = {len(results)} }};")
     if results:
         out.append("static const int FMU_RESULTS[] = {" + ", ".join(results) + "};")
+    # the Real slots of the inputs that can have derivatives (fmi2SetRealInputDerivatives), cleared after each step
+    continuous = [str(v.slot) for v in model.variables if _is_continuous_input(v)]
+    out.append(f"enum {{ FMU_N_CONTINUOUS_INPUTS = {len(continuous)} }};")
+    if continuous:
+        out.append("static const int FMU_CONTINUOUS_INPUTS[] = {" + ", ".join(continuous) + "};")
     if model.states:  # the Real slots of each state's variable and of its derivative's
         real = {v.name: v.slot for v in model.variables}
         out.append("static const int FMU_STATE_SLOTS[] = {" + ", ".join(str(real[s]) for s in model.states) + "};")
@@ -499,6 +504,10 @@ def _is_result(model: Model, v: Variable) -> bool:
     derivative variable."""
     generated = v.derivative_of is not None or (v.name in model.states and v.vr >= STATE_VR)
     return v.basic_type == "Real" and v.causality in ("output", "local", "calculatedParameter") and not generated
+
+
+def _is_continuous_input(v: Variable) -> bool:
+    return v.basic_type == "Real" and v.causality == "input" and v.variability == "continuous"
 
 
 def amalgamation(model: Model) -> str:
@@ -520,6 +529,8 @@ static const FmuModel fmu_model = {{
     {model.max_output_derivative_order},
     {"FMU_LIMITS" if any(v.limit for v in model.variables) else "NULL"}, FMU_N_LIMITS,
     {"FMU_RESULTS" if any(_is_result(model, v) for v in model.variables) else "NULL"}, FMU_N_RESULTS,
+    {"FMU_CONTINUOUS_INPUTS" if any(_is_continuous_input(v) for v in model.variables) else "NULL"},
+    FMU_N_CONTINUOUS_INPUTS,
 }};
 
 static const FmuModel *fmu_the_model(void) {{ return &fmu_model; }}

@@ -17,8 +17,23 @@
  * between its samples) and has none.
  */
 #include <math.h>
+#include <string.h>
 #include "variables.h"
 #include "road_profile.h"
+
+/* The last evaluation at one wheel: h, h', h'' at distance s. */
+typedef struct {
+    int valid;
+    double s, h, dh, d2h;
+} WheelMemo;
+
+/* What prepare builds: the profile, and a memo per wheel, so that the
+   output derivatives asked at a communication point reuse the evaluation
+   the outputs made there (a pure cache: the same distance, the same values). */
+typedef struct {
+    RoadProfile *profile;
+    WheelMemo front, rear;
+} RoadData;
 
 static void *allocate_for_road(size_t n, size_t size, void *ctx) { return fmu_calloc(ctx, n, size); }
 static void free_for_road(void *p, void *ctx) { fmu_free(ctx, p); }
@@ -105,27 +120,49 @@ static fmi2Status prepare(FmuInstance *m) {
         fmu_log(m, fmi2Error, "logStatusError", "%s", err);
         return fmi2Error;
     }
-    m->model_data = profile;
+    m->model_data = fmu_calloc(m, 1, sizeof(RoadData));
+    if (!m->model_data) {
+        road_free(profile, &a);
+        fmu_log(m, fmi2Error, "logStatusError", "out of memory for the road");
+        return fmi2Error;
+    }
+    ((RoadData *)m->model_data)->profile = profile;
     return fmi2OK;
 }
 
 static void release(FmuInstance *m) {
     RoadAllocator a = allocator_of(m);
-    road_free(m->model_data, &a);
+    if (!m->model_data) return;
+    road_free(((RoadData *)m->model_data)->profile, &a);
+    fmu_free(m, m->model_data);
 }
 
-/* h, dh/ds and d2h/ds2 at the distance of one wheel. */
-static fmi2Status wheel(FmuInstance *m, double s, double *h, double *dh, double *d2h) {
+/* h, dh/ds and d2h/ds2 at distance s of the wheel whose memo is given. */
+static fmi2Status wheel(FmuInstance *m, WheelMemo *memo, double s, double *h, double *dh, double *d2h) {
     char err[512];
-    if (road_eval(m->model_data, s, h, dh, d2h, err, sizeof err) != 0) {
-        fmu_log(m, fmi2Error, "logStatusError", "at t = %.9g s: %s", m->time, err);
+    if (!memo) { /* asked for output derivatives before (or after a failed) initialisation */
+        fmu_log(m, fmi2Error, "logStatusError", "at t = %.9g s: the road profile is not built", m->time);
         return fmi2Error;
     }
+    if (!memo->valid || memcmp(&memo->s, &s, sizeof s) != 0) {
+        if (road_eval(((RoadData *)m->model_data)->profile, s, &memo->h, &memo->dh, &memo->d2h, err,
+                      sizeof err) != 0) {
+            memo->valid = 0;
+            fmu_log(m, fmi2Error, "logStatusError", "at t = %.9g s: %s", m->time, err);
+            return fmi2Error;
+        }
+        memo->s = s;
+        memo->valid = 1;
+    }
+    if (h) *h = memo->h;
+    if (dh) *dh = memo->dh;
+    if (d2h) *d2h = memo->d2h;
     return fmi2OK;
 }
 
 static fmi2Status outputs(FmuInstance *m, double t, const double *x) {
     double *r = m->r;
+    RoadData *data = m->model_data;
     double h, dh;
     (void)x;
     if (m->i[I_source] == RoadSource_step) {
@@ -135,10 +172,10 @@ static fmi2Status outputs(FmuInstance *m, double t, const double *x) {
         r[R_distance] = r[R_V] * t;
         return fmi2OK;
     }
-    if (wheel(m, r[R_wheelbase] + r[R_V] * t, &h, &dh, NULL) != fmi2OK) return fmi2Error;
+    if (wheel(m, data ? &data->front : NULL, r[R_wheelbase] + r[R_V] * t, &h, &dh, NULL) != fmi2OK) return fmi2Error;
     r[R_front_height] = h;
     r[R_front_velocity] = r[R_V] * dh;
-    if (wheel(m, r[R_V] * t, &h, &dh, NULL) != fmi2OK) return fmi2Error;
+    if (wheel(m, data ? &data->rear : NULL, r[R_V] * t, &h, &dh, NULL) != fmi2OK) return fmi2Error;
     r[R_rear_height] = h;
     r[R_rear_velocity] = r[R_V] * dh;
     r[R_distance] = r[R_V] * t;
@@ -148,8 +185,10 @@ static fmi2Status outputs(FmuInstance *m, double t, const double *x) {
 static fmi2Status output_derivative(FmuInstance *m, int slot, int order, double *value) {
     const double *r = m->r;
     double s = r[R_V] * m->time, dh, d2h;
+    int front = slot == R_front_height || slot == R_front_velocity;
+    RoadData *data = m->model_data;
     (void)order; /* order 1 only: maxOutputDerivativeOrder = 1 */
-    if (slot == R_front_height || slot == R_front_velocity) s += r[R_wheelbase];
+    if (front) s += r[R_wheelbase];
     if (slot == R_distance) {
         *value = r[R_V];
         return fmi2OK;
@@ -158,7 +197,7 @@ static fmi2Status output_derivative(FmuInstance *m, int slot, int order, double 
         *value = 0.0;
         return fmi2OK;
     }
-    if (wheel(m, s, NULL, &dh, &d2h) != fmi2OK) return fmi2Error;
+    if (wheel(m, data ? (front ? &data->front : &data->rear) : NULL, s, NULL, &dh, &d2h) != fmi2OK) return fmi2Error;
     *value = (slot == R_front_height || slot == R_rear_height) ? r[R_V] * dh : r[R_V] * r[R_V] * d2h;
     return fmi2OK;
 }

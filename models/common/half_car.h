@@ -39,6 +39,20 @@ typedef struct {
     double front_height, front_velocity, rear_height, rear_velocity;
 } HalfCarRoad;
 
+/* What follows from the (fixed) parameters alone, built once by
+   half_car_prepare: the delay approximation and eq 7.8's couplings. */
+typedef struct {
+    PadeDelay pade;
+    double s1, s2, s3;        /* 1/Mb + a^2/Ib, 1/Mb - a b/Ib, 1/Mb + b^2/Ib */
+} HalfCarData;
+
+/* Eq 7.8's couplings from the parameters. */
+HALF_CAR_API void half_car_couplings(const double *r, double *s1, double *s2, double *s3) {
+    *s1 = 1.0 / r[R_Mb] + r[R_a] * r[R_a] / r[R_Ib];
+    *s2 = 1.0 / r[R_Mb] - r[R_a] * r[R_b] / r[R_Ib];
+    *s3 = 1.0 / r[R_Mb] + r[R_b] * r[R_b] / r[R_Ib];
+}
+
 /* The wheelbase delay tau = (a + b) / V. */
 HALF_CAR_API double half_car_delay(const FmuInstance *m) {
     return (m->r[R_a] + m->r[R_b]) / m->r[R_V];
@@ -47,7 +61,8 @@ HALF_CAR_API double half_car_delay(const FmuInstance *m) {
 /* Check the delay parameters and build the delay approximation (a function of
    parameters only). A thesis set with an order other than 4 is refused. */
 HALF_CAR_API fmi2Status half_car_prepare(FmuInstance *m) {
-    PadeDelay *p;
+    HalfCarData *data;
+    const double *r = m->r;
     int kind = m->i[I_pade_kind], order = m->i[I_pade_order];
     if (kind == PadeKind_thesis && order != 4) {
         fmu_log(m, fmi2Error, "logStatusError",
@@ -56,19 +71,20 @@ HALF_CAR_API fmi2Status half_car_prepare(FmuInstance *m) {
                 order, PADE_MAX_ORDER);
         return fmi2Error;
     }
-    p = fmu_calloc(m, 1, sizeof *p);
-    if (!p) {
+    data = fmu_calloc(m, 1, sizeof *data);
+    if (!data) {
         fmu_log(m, fmi2Error, "logStatusError", "out of memory for the delay approximation");
         return fmi2Error;
     }
     if (kind == PadeKind_thesis) {
-        pade_thesis(p, half_car_delay(m));
-    } else if (pade_standard(p, order, half_car_delay(m)) != 0) {
-        fmu_free(m, p);
+        pade_thesis(&data->pade, half_car_delay(m));
+    } else if (pade_standard(&data->pade, order, half_car_delay(m)) != 0) {
+        fmu_free(m, data);
         fmu_log(m, fmi2Error, "logStatusError", "variable 'pade_order' = %d is outside 1-%d", order, PADE_MAX_ORDER);
         return fmi2Error;
     }
-    m->model_data = p;
+    half_car_couplings(r, &data->s1, &data->s2, &data->s3);
+    m->model_data = data;
     return fmi2OK;
 }
 
@@ -84,7 +100,7 @@ HALF_CAR_API void half_car_road(const FmuInstance *m, double t, const double *x,
     road->front_height = fmu_input(m, R_front_road_height, t);
     road->front_velocity = fmu_input(m, R_front_road_velocity, t);
     if (m->i[I_rear_input] == RearInput_pade) {
-        const PadeDelay *p = m->model_data;
+        const PadeDelay *p = &((const HalfCarData *)m->model_data)->pade;
         pade_rates(p, &x[X_pade1], road->front_height, &dx[X_pade1]);
         road->rear_height = pade_output(p, &x[X_pade1], road->front_height);
         road->rear_velocity = pade_output_rate(p, &dx[X_pade1], road->front_velocity);
@@ -114,9 +130,10 @@ HALF_CAR_API double half_car_rear_deflection_rate(const double *x) { return x[X_
 HALF_CAR_API void half_car_motion(const FmuInstance *m, const double *x, const HalfCarRoad *road, double front,
                                   double rear, double *dx) {
     const double *r = m->r;
-    double s1 = 1.0 / r[R_Mb] + r[R_a] * r[R_a] / r[R_Ib];
-    double s2 = 1.0 / r[R_Mb] - r[R_a] * r[R_b] / r[R_Ib];
-    double s3 = 1.0 / r[R_Mb] + r[R_b] * r[R_b] / r[R_Ib];
+    const HalfCarData *data = m->model_data;
+    double s1, s2, s3;
+    if (data) s1 = data->s1, s2 = data->s2, s3 = data->s3;
+    else half_car_couplings(r, &s1, &s2, &s3); /* an importer may ask for derivatives before initialisation */
     dx[X_z1] = x[X_z1_dot];
     dx[X_z2] = x[X_z2_dot];
     dx[X_z3] = x[X_z3_dot];
@@ -162,7 +179,7 @@ HALF_CAR_API void half_car_outputs(FmuInstance *m, const double *x, const double
 HALF_CAR_API void half_car_start_on_road(FmuInstance *m) {
     double *x = m->x, dx[FMU_N_STATES];
     HalfCarRoad road;
-    if (m->i[I_rear_input] == RearInput_pade) pade_steady_state(m->model_data, m->r[R_front_road_height], &x[X_pade1]);
+    if (m->i[I_rear_input] == RearInput_pade) pade_steady_state(&((const HalfCarData *)m->model_data)->pade, m->r[R_front_road_height], &x[X_pade1]);
     else
         for (int k = 0; k < PADE_MAX_ORDER; k++) x[X_pade1 + k] = 0.0;
     half_car_road(m, m->time, x, &road, dx);

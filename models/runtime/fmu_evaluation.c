@@ -14,9 +14,14 @@ static double fmu_input(const FmuInstance *m, int slot, double t) {
     return m->r[slot] + dt * (d[0] + 0.5 * dt * d[1]);
 }
 
+/* Only a continuous input can have derivatives (fmi2SetRealInputDerivatives
+   refuses any other): clear those, not the whole array, after each step. */
 static void fmu_clear_input_derivatives(FmuInstance *m) {
-    memset(m->input_derivatives, 0,
-           m->model->n_real * FMU_MAX_INPUT_DERIVATIVE_ORDER * sizeof(double));
+    const FmuModel *md = m->model;
+    for (size_t k = 0; k < md->n_continuous_inputs; k++) {
+        double *d = &m->input_derivatives[(size_t)md->continuous_inputs[k] * FMU_MAX_INPUT_DERIVATIVE_ORDER];
+        for (int order = 0; order < FMU_MAX_INPUT_DERIVATIVE_ORDER; order++) d[order] = 0.0;
+    }
 }
 
 /* A computed Real (output, local, calculated parameter) that is NaN or

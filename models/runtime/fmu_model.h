@@ -113,6 +113,8 @@ typedef struct {
     size_t n_limits;
     const int *results;       /* index in variables of each computed Real (output, local, calculated */
     size_t n_results;         /* parameter) but the generated state and derivative variables */
+    const int *continuous_inputs; /* Real slot of each continuous input: the only ones with derivatives */
+    size_t n_continuous_inputs;
 } FmuModel;
 
 struct FmuInstance {

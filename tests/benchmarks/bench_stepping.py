@@ -10,7 +10,7 @@ Karnopp; road + active quarter car + StateFeedback; road + active half car +
 HalfCarLimitedState (the law AU of scenarios/ch7.toml, the rear wheel on the
 road's exactly delayed track). For each:
 
-(b) the native core (orchestrator.fmi.native) through the FMI API: the wall
+(b) the native core (orchestrator.fmi.native) through the FMI API: the CPU
     time of its stepping loop (from the master's first progress report to its
     last, so unzipping, instantiation and initialisation are not counted);
 (e) loop (e), tests/benchmarks/handwritten/: the same equations, road
@@ -25,7 +25,9 @@ and for the semi-active system also
 (d) ecos on the exported SSP, where orchestrator.ssp.ecos is available
     (its whole run, over a short and a long duration: the marginal cost).
 
-Per macro step, medians of --repeats runs; the targets (native <= 1.5x (e) for
+Per macro step: the CPU time of the thread that steps (the machine is shared:
+wall time would count the other jobs' time slices; ecos, a process of its
+own, is timed by its wall time), medians of --repeats runs; the targets (native <= 1.5x (e) for
 every system, ...) are printed with whether each is met. A results check that
 fails makes the script exit 1. Writes results/bench/bench.csv (not with --quick).
 """
@@ -144,7 +146,7 @@ def parameter_file(bench: Bench, duration: float, path: Path) -> Path:
 
 
 def run_program(exe: Path, args: list, columns: int) -> tuple[float, np.ndarray]:
-    """(wall seconds per macro step of the program's loop, its recorded outputs, one row per point)."""
+    """(CPU seconds per macro step of the program's loop, its recorded outputs, one row per point)."""
     out = exe.with_suffix(".out")
     seconds, steps = subprocess.run([str(exe), *map(str, args), str(out)], check=True, capture_output=True,
                                     text=True).stdout.split()
@@ -152,11 +154,11 @@ def run_program(exe: Path, args: list, columns: int) -> tuple[float, np.ndarray]
 
 
 def run_native(bench: Bench, duration: float, engine: str = "native") -> tuple[float, np.ndarray]:
-    """(wall seconds per macro step of the master's stepping loop, the recorded outputs)."""
+    """(CPU seconds per macro step of the master's stepping loop, the recorded outputs)."""
     marks = {}
 
-    def progress(done, total):
-        marks.setdefault(done, time.perf_counter())
+    def progress(done, total):  # called in the thread that steps
+        marks.setdefault(done, time.thread_time())
         marks["total"] = total
 
     frame = simulate(bench.system(duration), duration, STEP, bench.record, engine=engine, progress=progress)
@@ -241,7 +243,7 @@ def main() -> int:
     us = {key: 1e6 * statistics.median(values) for key, values in times.items()}
 
     ok = True
-    print(f"per macro step (us), step {STEP * 1e3:g} ms, medians of {args.repeats} interleaved runs, "
+    print(f"CPU us per macro step, step {STEP * 1e3:g} ms, medians of {args.repeats} interleaved runs, "
           f"{args.duration:g} s simulated (Python master and ecos: {slow:g} s)")
     print(f"{'system':40s} {'native':>8s} {'(e)':>8s} {'monolithic':>10s} {'native/(e)':>11s} {'monolithic/(e)':>15s}")
     for b in BENCHES:

@@ -14,7 +14,7 @@
  *
  * Each program: PROGRAM PARAMETERS DURATION STEP OUT
  *   PARAMETERS: lines "component.name value" (every parameter it needs);
- *   prints the wall seconds of the stepping loop and the number of steps;
+ *   prints the CPU seconds of the stepping loop and the number of steps;
  *   writes the recorded outputs at every communication point to OUT (raw
  *   doubles, row after row).
  */
@@ -162,7 +162,7 @@ static inline Wheel wheel_at(const Road *road, double s) {
 
 static double seconds_now(void) {
     struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts); /* on a shared machine, wall time counts the other jobs */
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 

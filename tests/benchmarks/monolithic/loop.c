@@ -1,7 +1,7 @@
 /*
  * The monolithic benchmark: road + semi-active car + Karnopp controller
  * stepped in one C loop, signals passed as plain doubles in the master's
- * order, no FMI call. Prints the wall time of the stepping loop and the
+ * order, no FMI call. Prints the CPU time of the stepping loop and the
  * number of steps; writes the body acceleration at every point to OUT (raw
  * doubles) so the benchmark can check it against the co-simulation.
  *   loop DURATION STEP OUT
@@ -43,7 +43,7 @@ int main(int argc, char **argv) {
         car_demand(car, ctrl_demand(ctrl, v1, v2));
         if (road_start(road) || car_start(car) || ctrl_start(ctrl)) return 1;
     }
-    clock_gettime(CLOCK_MONOTONIC, &a);
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &a);
     for (long k = 0; k <= n; k++) {
         double t = (double)k * h, x0, v0, dx0, dv0, v1, v2;
         road_outputs(road, &x0, &v0, &dx0, &dv0);
@@ -54,7 +54,7 @@ int main(int argc, char **argv) {
         if (k == n) break;
         if (road_step(road, t, h) || car_step(car, t, h) || ctrl_step(ctrl, t, h)) return 2;
     }
-    clock_gettime(CLOCK_MONOTONIC, &b);
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &b);
     printf("%.9f %ld\n", (double)(b.tv_sec - a.tv_sec) + 1e-9 * (double)(b.tv_nsec - a.tv_nsec), n);
     if (argc > 3 && (file = fopen(argv[3], "wb")) != NULL) {
         for (long k = 0; k <= n; k++) fwrite(out + 3 * k, sizeof(double), 1, file);
