@@ -51,7 +51,9 @@ from lxml import etree
 RUNTIME = Path(__file__).resolve().parent / "runtime"
 # fmu_runtime.c includes its parts, fmu_model.h is the contract with the model: ship them all
 RUNTIME_SOURCES = sorted(p.name for p in RUNTIME.glob("*.[ch]"))
-CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror", "-fvisibility=hidden"]
+# -O3: faster stepping, results bit-identical to -O2 (no -ffast-math, no -march: no FMA contraction on x86-64;
+# tests/test_native_core.py and the scenario comparisons check the bits)
+CFLAGS = ["-std=c99", "-O3", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror", "-fvisibility=hidden"]
 GUID_NAMESPACE = uuid.UUID("8a1f4c52-6e0b-4d55-9a43-3c1d2b7e9f10")
 LOG_CATEGORIES = {
     "logStatusError": "Errors: refused calls, bad parameters, failed steps",

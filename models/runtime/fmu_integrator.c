@@ -10,6 +10,9 @@
    the derivatives hook (model_hooks, same translation unit) into each stage. */
 enum { FMU_RK4_N = FMU_N_STATES > 0 ? FMU_N_STATES : 1 };
 
+#if defined(__GNUC__)
+__attribute__((flatten)) /* gcc keeps a derivatives hook called four times out of line otherwise */
+#endif
 static void fmu_rk4(FmuInstance *m, double t, double h) {
     double k1[FMU_RK4_N], k2[FMU_RK4_N], k3[FMU_RK4_N], k4[FMU_RK4_N], xs[FMU_RK4_N];
     double *x = m->x;

@@ -104,8 +104,12 @@ BENCHES = [
 
 
 def compile_flags() -> list[str]:
+    """The optimisation the FMUs are built with (models/fmu_build.py), so loops (a) and (e) are compiled alike."""
     import fmpy
-    return ["-O2", "-std=c99", f"-I{Path(fmpy.__file__).resolve().parent / 'c-code'}"]
+    sys.path.insert(0, str(ROOT / "models"))
+    from fmu_build import CFLAGS
+    optimisation = [flag for flag in CFLAGS if flag.startswith("-O")]
+    return [*optimisation, "-std=c99", f"-I{Path(fmpy.__file__).resolve().parent / 'c-code'}"]
 
 
 def build_monolithic(work: Path) -> Path:
@@ -119,12 +123,12 @@ def build_monolithic(work: Path) -> Path:
                         str(MONOLITHIC / f"{name}.c"), "-o", str(obj)], check=True)
         objects.append(str(obj))
     exe = work / "loop"
-    subprocess.run(["gcc", "-O2", "-std=c99", str(MONOLITHIC / "loop.c"), *objects, "-lm", "-o", str(exe)], check=True)
+    subprocess.run(["gcc", *compile_flags(), str(MONOLITHIC / "loop.c"), *objects, "-lm", "-o", str(exe)], check=True)
     return exe
 
 
 def build_handwritten(work: Path, program: str) -> Path:
-    """Loop (e) of one system, with the flags the FMUs are built with (-O2, no -march)."""
+    """Loop (e) of one system, with the optimisation the FMUs are built with (no -march)."""
     exe = work / f"handwritten-{program}"
     subprocess.run(["gcc", *compile_flags(), f"-I{ROOT / 'models' / 'Road'}", str(HANDWRITTEN / f"{program}.c"),
                     "-lm", "-o", str(exe)], check=True)
