@@ -483,7 +483,7 @@ def variables_header(model: Model) -> str:
         out.append("static const FmuLimit FMU_LIMITS[] = {" + ", ".join(limits) + "};")
     # every computed Real the runtime checks for NaN and Inf after computing the outputs (the generated
     # state and derivative variables are checked when they are filled, on demand)
-    results = [str(k) for k, v in enumerate(model.variables) if _is_result(model, v)]
+    results = [str(v.slot) for v in model.variables if _is_result(model, v)]
     out.append(f"enum {{ FMU_N_RESULTS = {len(results)} }};")
     if results:
         out.append("static const int FMU_RESULTS[] = {" + ", ".join(results) + "};")

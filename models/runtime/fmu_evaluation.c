@@ -24,24 +24,28 @@ static void fmu_clear_input_derivatives(FmuInstance *m) {
     }
 }
 
-/* A computed Real (output, local, calculated parameter) that is NaN or
-   infinite is never handed out: the call that computed it fails instead.
-   The generated table lists them (model->results): one test per result,
-   the name looked up only when one fails. */
-static const FmuVariable *fmu_nonfinite_result(const FmuInstance *m) {
-    const FmuModel *md = m->model;
-    int bad = 0;
-    for (size_t k = 0; k < md->n_results; k++) bad |= !isfinite(m->r[md->variables[md->results[k]].slot]);
-    if (bad)
-        for (size_t k = 0; k < md->n_results; k++)
-            if (!isfinite(m->r[md->variables[md->results[k]].slot])) return &md->variables[md->results[k]];
-    return NULL;
-}
-
 /* Is v one of the state and derivative variables Model Exchange declares (s
    and der(s))? fmu_build.py gives them the last Real slots, states first. */
 static int fmu_is_state_variable(const FmuModel *md, const FmuVariable *v) {
     return md->n_states && v->type == FMU_REAL && v->slot >= md->state_slots[0];
+}
+
+/* A computed Real (output, local, calculated parameter) that is NaN or
+   infinite is never handed out: the call that computed it fails instead.
+   The generated table lists their slots (model->results): one test per
+   result, the variable looked up only when one fails. */
+static const FmuVariable *fmu_nonfinite_result(const FmuInstance *m) {
+    const FmuModel *md = m->model;
+    int bad = 0;
+    for (size_t k = 0; k < md->n_results; k++) bad |= !isfinite(m->r[md->results[k]]);
+    if (!bad) return NULL;
+    for (size_t j = 0; j < md->n_variables; j++) {
+        const FmuVariable *v = &md->variables[j];
+        if (v->type == FMU_REAL && v->causality != FMU_PARAMETER && v->causality != FMU_INPUT &&
+            !fmu_is_state_variable(md, v) && !isfinite(m->r[v->slot]))
+            return v;
+    }
+    return NULL;
 }
 
 /* Fill the state and derivative variables from the states and the

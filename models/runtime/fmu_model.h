@@ -111,7 +111,7 @@ typedef struct {
     int max_output_derivative_order;
     const FmuLimit *limits;   /* checked after every step; NULL when n_limits == 0 */
     size_t n_limits;
-    const int *results;       /* index in variables of each computed Real (output, local, calculated */
+    const int *results;       /* Real slot of each computed Real (output, local, calculated */
     size_t n_results;         /* parameter) but the generated state and derivative variables */
     const int *continuous_inputs; /* Real slot of each continuous input: the only ones with derivatives */
     size_t n_continuous_inputs;
