@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import os
 import statistics
 import subprocess
 import sys
@@ -275,8 +276,9 @@ def main() -> int:
     scenario_wall = None
     if args.scenario:
         t0 = time.perf_counter()
-        subprocess.run(["make", "-s", "scenario", f"NAME={args.scenario}"], cwd=ROOT, check=True,
-                       stdout=subprocess.DEVNULL)
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
+        subprocess.run(["make", "-s", "scenario", f"NAME={args.scenario}", f"PY={sys.executable}", "STAMP="],
+                       cwd=ROOT, check=True, stdout=subprocess.DEVNULL, env=env)  # this tree's orchestrator
         scenario_wall = time.perf_counter() - t0
         print(f"make scenario NAME={args.scenario}: {scenario_wall:.1f} s wall (target for condB: <= 6 s: "
               f"{verdict(scenario_wall <= 6.0)})")

@@ -23,12 +23,13 @@ import statistics
 import sys
 import time
 from pathlib import Path
-from orchestrator.study import load as loader
-from orchestrator.study.execute import Executor, Options
-from orchestrator.study.kinds import design_sweep
 
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT))  # run from anywhere without installing
+sys.path.insert(0, str(ROOT))  # this tree's orchestrator, whatever is installed, before it is imported
+
+from orchestrator.study import load as loader  # noqa: E402
+from orchestrator.study.execute import Executor, Options  # noqa: E402
+from orchestrator.study.kinds import design_sweep  # noqa: E402
 
 
 EXACT_BUDGET_S = 5.0
