@@ -51,7 +51,9 @@ from lxml import etree
 RUNTIME = Path(__file__).resolve().parent / "runtime"
 # fmu_runtime.c includes its parts, fmu_model.h is the contract with the model: ship them all
 RUNTIME_SOURCES = sorted(p.name for p in RUNTIME.glob("*.[ch]"))
-CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror", "-fvisibility=hidden"]
+# -O3: faster stepping, results bit-identical to -O2 (no -ffast-math, no -march: no FMA contraction on x86-64;
+# tests/test_native_core.py and the scenario comparisons check the bits)
+CFLAGS = ["-std=c99", "-O3", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror", "-fvisibility=hidden"]
 GUID_NAMESPACE = uuid.UUID("8a1f4c52-6e0b-4d55-9a43-3c1d2b7e9f10")
 LOG_CATEGORIES = {
     "logStatusError": "Errors: refused calls, bad parameters, failed steps",
@@ -479,6 +481,17 @@ def variables_header(model: Model) -> str:
     out.append(f"enum {{ FMU_N_LIMITS = {len(limits)} }};")
     if limits:  # C has no empty arrays: without limits the model points nowhere
         out.append("static const FmuLimit FMU_LIMITS[] = {" + ", ".join(limits) + "};")
+    # every computed Real the runtime checks for NaN and Inf after computing the outputs (the generated
+    # state and derivative variables are checked when they are filled, on demand)
+    results = [str(v.slot) for v in model.variables if _is_result(model, v)]
+    out.append(f"enum {{ FMU_N_RESULTS = {len(results)} }};")
+    if results:
+        out.append("static const int FMU_RESULTS[] = {" + ", ".join(results) + "};")
+    # the Real slots of the inputs that can have derivatives (fmi2SetRealInputDerivatives), cleared after each step
+    continuous = [str(v.slot) for v in model.variables if _is_continuous_input(v)]
+    out.append(f"enum {{ FMU_N_CONTINUOUS_INPUTS = {len(continuous)} }};")
+    if continuous:
+        out.append("static const int FMU_CONTINUOUS_INPUTS[] = {" + ", ".join(continuous) + "};")
     if model.states:  # the Real slots of each state's variable and of its derivative's
         real = {v.name: v.slot for v in model.variables}
         out.append("static const int FMU_STATE_SLOTS[] = {" + ", ".join(str(real[s]) for s in model.states) + "};")
@@ -486,6 +499,17 @@ def variables_header(model: Model) -> str:
                    + ", ".join(str(real[f"der({s})"]) for s in model.states) + "};")
     out += ["", "#endif", ""]
     return "\n".join(out)
+
+
+def _is_result(model: Model, v: Variable) -> bool:
+    """A Real the model computes (output, local, calculated parameter) other than a generated state or
+    derivative variable."""
+    generated = v.derivative_of is not None or (v.name in model.states and v.vr >= STATE_VR)
+    return v.basic_type == "Real" and v.causality in ("output", "local", "calculatedParameter") and not generated
+
+
+def _is_continuous_input(v: Variable) -> bool:
+    return v.basic_type == "Real" and v.causality == "input" and v.variability == "continuous"
 
 
 def amalgamation(model: Model) -> str:
@@ -505,8 +529,10 @@ static const FmuModel fmu_model = {{
     FMU_N_STATES, FMU_N_DISCRETE, {step},
     {"FMU_STATE_SLOTS, FMU_DERIVATIVE_SLOTS" if model.states else "NULL, NULL"}, FMU_N_EVENT_INDICATORS,
     {model.max_output_derivative_order},
-    &model_hooks,
     {"FMU_LIMITS" if any(v.limit for v in model.variables) else "NULL"}, FMU_N_LIMITS,
+    {"FMU_RESULTS" if any(_is_result(model, v) for v in model.variables) else "NULL"}, FMU_N_RESULTS,
+    {"FMU_CONTINUOUS_INPUTS" if any(_is_continuous_input(v) for v in model.variables) else "NULL"},
+    FMU_N_CONTINUOUS_INPUTS,
 }};
 
 static const FmuModel *fmu_the_model(void) {{ return &fmu_model; }}
