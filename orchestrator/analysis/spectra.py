@@ -54,9 +54,11 @@ def psd(x, fs, method="welch", nperseg=None, window="hann", detrend="constant",
     S : ndarray
         PSD, u^2/Hz.
     """
+    x = np.asarray(x, dtype=float)
+    if method == "periodogram" and window in _FFT_WINDOWS and detrend in ("constant", False):
+        return _periodogram(x, fs, window, detrend, axis)
     from scipy import signal  # imported where used: the exact (linear) criteria need none of it
 
-    x = np.asarray(x, dtype=float)
     n = x.shape[axis]
     if method == "welch":
         if nperseg is None:
@@ -69,6 +71,29 @@ def psd(x, fs, method="welch", nperseg=None, window="hann", detrend="constant",
         return signal.periodogram(x, fs=fs, window=window, detrend=detrend,
                                   return_onesided=True, scaling="density", axis=axis)
     raise ValueError(f"unknown method {method!r}; use 'welch' or 'periodogram'")
+
+
+#: Windows the periodogram computes itself: scipy's periodogram (through its STFT machinery) costs
+#: several times the FFT on the records of a study, analysed once per seed and batch.
+_FFT_WINDOWS = ("boxcar", "hann")
+
+
+def _periodogram(x, fs, window, detrend, axis):
+    """scipy.signal.periodogram's one-sided density (the same scaling, scipy's periodic Hann),
+    computed with one real FFT."""
+    x = np.moveaxis(x, axis, -1)
+    n = x.shape[-1]
+    if detrend == "constant":
+        x = x - x.mean(axis=-1, keepdims=True)
+    if window == "hann":
+        w = 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(n) / n) if n > 1 else np.ones(n)  # scipy's, one sample
+        x, power = x * w, float(np.sum(w * w))
+    else:
+        power = float(n)
+    spectrum = np.fft.rfft(x, axis=-1)
+    S = (spectrum.real ** 2 + spectrum.imag ** 2) / (fs * power)
+    S[..., 1:n - n // 2] *= 2.0  # one-sided: every bin but DC and (n even) Nyquist counted twice
+    return np.fft.rfftfreq(n, 1.0 / fs), np.moveaxis(S, -1, axis)
 
 
 def band_mean_square(f, S, band=DEFAULT_BAND, weight=None):

@@ -1,0 +1,59 @@
+"""Wall time and peak memory of a command, its child processes included (a helper of the
+benchmarks; pytest does not collect it).
+
+The peak is that of the sum of the resident set sizes of the process and all its
+descendants, sampled every `interval` seconds with psutil: /usr/bin/time (and getrusage)
+report only the largest single process, which misses a pool of workers. Pages the
+workers share with their parent count once per process, as in RSS itself, so the sum
+is an upper bound of the memory used.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import threading
+import time
+from dataclasses import dataclass
+
+import psutil
+
+__all__ = ["Measured", "run_measured"]
+
+
+@dataclass(frozen=True)
+class Measured:
+    seconds: float      # wall time
+    peak_rss: int       # bytes: the largest sum of RSS over the process tree
+    returncode: int
+    stderr: str
+
+
+def _tree_rss(process: psutil.Process) -> int:
+    total = 0
+    try:
+        members = [process, *process.children(recursive=True)]
+    except psutil.NoSuchProcess:
+        return 0
+    for member in members:
+        try:
+            total += member.memory_info().rss
+        except (psutil.NoSuchProcess, psutil.AccessDenied):
+            pass  # ended between the listing and the reading
+    return total
+
+
+def run_measured(command: list[str], interval: float = 0.02, **popen) -> Measured:
+    """Run `command` to its end (stdout discarded, stderr kept), sampling its tree's RSS."""
+    start = time.perf_counter()
+    child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, **popen)
+    watched = psutil.Process(child.pid)
+    peak = 0
+    stderr_chunks = []
+    reader = threading.Thread(target=lambda: stderr_chunks.append(child.stderr.read()), daemon=True)
+    reader.start()
+    while child.poll() is None:
+        peak = max(peak, _tree_rss(watched))
+        time.sleep(interval)
+    seconds = time.perf_counter() - start
+    reader.join()
+    return Measured(seconds=seconds, peak_rss=peak, returncode=child.returncode, stderr="".join(stderr_chunks))
