@@ -79,3 +79,17 @@ def test_errors():
         spectra.band_rms(f, S, band=(5.0, 1.0))
     with pytest.raises(ValueError):
         spectra.psd(np.zeros(10), 10.0, method="fft")
+
+
+@pytest.mark.parametrize("shape,axis", [((3000,), -1), ((3001,), -1), ((4, 500), -1), ((31, 3), 0), ((1,), -1)])
+@pytest.mark.parametrize("window", ["boxcar", "hann"])
+@pytest.mark.parametrize("detrend", ["constant", False])
+def test_periodogram_is_scipys(rng, shape, axis, window, detrend):
+    # the periodogram computed with one FFT has scipy's frequencies, scaling and window
+    from scipy import signal
+
+    x = rng.standard_normal(shape) + 2.0
+    f, S = spectra.psd(x, 50.0, method="periodogram", window=window, detrend=detrend, axis=axis)
+    f0, S0 = signal.periodogram(x, fs=50.0, window=window, detrend=detrend, axis=axis)
+    np.testing.assert_allclose(f, f0, rtol=1e-15, atol=0)
+    np.testing.assert_allclose(S, S0, rtol=1e-10, atol=1e-14 * np.abs(S0).max())
