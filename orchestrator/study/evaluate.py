@@ -16,46 +16,30 @@ the full record's). A measured (non-periodic) road is Hann-windowed throughout.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-from dataclasses import dataclass
 
 import numpy as np
-import pandas as pd
 
 from orchestrator.analysis import half_car, linear, road_spectra
 from orchestrator.analysis.criteria import (
     SCALE,
     Interval,
-    batch_mean_squares,
     confidence_interval,
-    criteria,
-    criteria_from_spectra,
     mean_square_interval,
 )
-from orchestrator.analysis.spectra import psd
 from orchestrator.analysis.weighting import psd_weight
 from orchestrator.control import models as control_models
 from orchestrator.control.design import limited_state
 from orchestrator.control.models import FMU_SIGNALS
 from orchestrator.errors import ConfigError, SimulationError
-from orchestrator.fmi.master import simulate
 from orchestrator.fmi.variables import enum_name
 from orchestrator.study.fmus import controller_connections
 from orchestrator.study.results import SystemResult
-from orchestrator.study.spec import CRITERIA, CRITERIA_OUTPUTS, WIRINGS, Scenario, SystemSpec, criteria_outputs
+from orchestrator.study.seeds import PLOT_VARIABLES, SeedResult, record_criteria, records, simulate_system
+from orchestrator.study.spec import CRITERIA, CRITERIA_OUTPUTS, WIRINGS, Scenario, SystemSpec
 
-__all__ = ["linear_model", "road_psd", "plot_variables", "PLOT_VARIABLES", "SeedResult", "simulate_seed",
-           "simulate_system", "combine_seeds", "exact_criteria", "evaluate", "design_and_evaluate", "Unusable", "KILO"]
+__all__ = ["linear_model", "road_psd", "PLOT_VARIABLES", "combine_seeds", "exact_criteria", "evaluate", "design_and_evaluate", "Unusable", "KILO"]
 
-
-#: Time histories the report's plot for a controller needs (force-velocity of
-#: the continuously variable damper, Figs 5.2 and 6.5; switching of the
-#: switchable damper, Figs 6.3 and 6.4), recorded for the first seed only.
-PLOT_VARIABLES = {
-    "ClippedOptimal": ("car.suspension_velocity", "car.damper_force"),
-    "Karnopp": ("car.body_velocity", "car.wheel_velocity", "ctrl.damping_demand", "car.damping_coefficient"),
-}
 
 #: Half-car FMU parameter -> ``half_car`` model argument.
 HALF_CAR_PARAMETERS = {"Mb": "mb", "Ib": "ib", "Mwf": "mwf", "Mwr": "mwr", "Ktf": "ktf", "Ktr": "ktr", "Ctf": "ctf",
@@ -117,64 +101,6 @@ def road_psd(spec):
                                         enum_name(spec.road_fmu, "iso_class", r["iso_class"]))
 
 
-def _records(frame: pd.DataFrame, samples: int, end: str = "") -> dict[str, np.ndarray]:
-    """One period of each criterion's signal at one end of the car (the master
-    also returns the row at the stop time, which would repeat the first)."""
-    return {name: frame[column].to_numpy()[:samples] for name, column in criteria_outputs(end).items()}
-
-
-def _psd_options(spec: SystemSpec) -> dict:
-    return {"method": "periodogram", "window": "boxcar" if spec.periodic else "hann"}
-
-
-def _record_criteria(rec: dict[str, np.ndarray], spec: SystemSpec, scenario: Scenario):
-    """ACC, DTL, SWS of one seed's record."""
-    a = scenario.analysis
-    return criteria(rec["ACC"], rec["DTL"], rec["SWS"], 1.0 / scenario.simulation.step, weighting=a.weighting,
-                    band=a.band, **_psd_options(spec))
-
-
-@dataclass
-class SeedResult:
-    """What one seed's record contributes to its system's result (computed where it ran,
-    so the record itself need not travel back)."""
-
-    values: tuple                       # ACC, DTL, SWS of the whole record
-    batch_ms: dict | None               # criterion -> band mean square of each batch (batch-means intervals)
-    frequency: np.ndarray
-    periodograms: dict                  # "ACC", "DTL": the record's unweighted PSDs
-    record: pd.DataFrame | None         # the time histories, first seed only
-
-
-def _analyse_seed(spec: SystemSpec, frame: pd.DataFrame, scenario: Scenario, keep: bool) -> list[SeedResult]:
-    """The seed's contribution at each end of the car (spec.ends)."""
-    return [_analyse_end(spec, frame, end, scenario, keep) for end in spec.ends]
-
-
-def _analyse_end(spec: SystemSpec, frame: pd.DataFrame, end: str, scenario: Scenario, keep: bool) -> SeedResult:
-    sim, a = scenario.simulation, scenario.analysis
-    fs, options = 1.0 / sim.step, _psd_options(spec)
-    rec = _records(frame, sim.samples, end)
-    batch_ms = None
-    if a.ci == "batch_means":
-        usable = len(rec["ACC"]) - len(rec["ACC"]) % a.batches  # equal batches, none straddling two seeds
-        batch_ms = {name: batch_mean_squares(rec[name][:usable], fs, n_batches=a.batches,
-                                             weighting=a.weighting if name == "ACC" else None, band=a.band,
-                                             **options) for name in CRITERIA}
-    f, acc = psd(rec["ACC"], fs, **options)
-    _, load = psd(rec["DTL"], fs, **options)
-    _, deflection = psd(rec["SWS"], fs, **options)
-    values = criteria_from_spectra(f, acc, load, deflection, weighting=a.weighting, band=a.band)
-    return SeedResult(values=tuple(values), batch_ms=batch_ms, frequency=f,
-                       periodograms={"ACC": acc, "DTL": load}, record=frame if keep else None)
-
-
-def simulate_seed(spec: SystemSpec, k: int, scenario: Scenario, record: list[str], step_bar=None) -> list[SeedResult]:
-    """One seed of one system, simulated and analysed (a pool task)."""
-    frame = simulate_system(spec, scenario.simulation.seeds[k], scenario.simulation, record, step_bar)
-    return _analyse_seed(spec, frame, scenario, keep=k == 0)
-
-
 def combine_seeds(spec: SystemSpec, seeds: list[SeedResult], scenario: Scenario) -> SystemResult:
     """A system's result from its seeds: point estimates are the mean over seeds; the
     interval across seeds or on the pooled batches of all seeds."""
@@ -231,29 +157,6 @@ def exact_criteria(spec: SystemSpec, f: np.ndarray, a) -> tuple[dict | None, dic
     exact_spectra["ACC"][positive] = S[names["ACC"]] * psd_weight(f[positive], a.weighting)
     exact_spectra["DTL"][positive] = S[names["DTL"]] * SCALE["DTL"] ** 2
     return exact, exact_spectra
-
-
-def plot_variables(spec: SystemSpec) -> list[str]:
-    """The variables PLOT_VARIABLES names for the system's controller, if the system has them all."""
-    names = list(PLOT_VARIABLES.get(spec.controller, ()))
-    system = spec.build(0)
-    try:
-        for name in names:
-            system.variable(name)
-    except ConfigError:
-        return []
-    return names
-
-
-def simulate_system(spec: SystemSpec, seed: int, sim, record: list[str], step_bar=None) -> pd.DataFrame:
-    """One seed of one system (a pool task); `step_bar`: a context manager yielding the master's
-    progress callback (Options.step_bar), or None."""
-    try:
-        with step_bar() if step_bar else contextlib.nullcontext() as progress:
-            return simulate(spec.build(seed), stop_time=sim.stop_time, step=sim.step, record=record,
-                            record_from=sim.warmup, mode=sim.mode, progress=progress)
-    except SimulationError as exc:
-        raise SimulationError(f"system '{spec.name}', seed {seed}: {exc}") from None
 
 
 KILO = 1e3             # thesis units (t, kN/m, kNs/m) <-> SI
@@ -314,4 +217,4 @@ def evaluate(spec: SystemSpec, scenario: Scenario):
         frame = simulate_system(spec, sim.seeds[0], sim, list(CRITERIA_OUTPUTS.values()))
     except SimulationError as exc:
         raise Unusable(f"simulation failed: {exc}") from None
-    return _record_criteria(_records(frame, sim.samples), spec, scenario), "co-simulated"
+    return record_criteria(records(frame, sim.samples), spec, scenario), "co-simulated"

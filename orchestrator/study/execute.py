@@ -39,6 +39,7 @@ not depend on where.
 
 from __future__ import annotations
 
+import importlib
 import os
 import shutil
 import signal
@@ -79,6 +80,7 @@ class Options:
     status: Callable[[str], None] | None = None  # a short line as each task is done
     step_bar: Callable | None = None   # in-process simulations: a context manager yielding the master's
                                        # progress(done, total) callback (orchestrator.progress.step_bar)
+    preload: tuple[str, ...] = ()      # modules each local worker imports as it starts (what its tasks need)
 
 
 @dataclass
@@ -129,6 +131,13 @@ class Executor:
         self._workers = None
         self._marks = None  # the folder where each worker notes the task it runs (see _dead_workers)
         remove_leftovers()  # of runs killed before they could
+
+    def start(self) -> None:
+        """Start the local worker processes now rather than at the first task, so that they
+        import Options.preload while this process is still loading the study."""
+        if self._workers is None and not self.in_process and not self.options.scheduler:
+            self._start_workers()
+            self._workers.submit(int)  # the first task launches the pool's processes
 
     def __enter__(self) -> "Executor":
         return self
@@ -271,7 +280,7 @@ class Executor:
 
         self._marks = tempfile.mkdtemp(prefix=f"cosim-{os.getpid()}-workers-")
         self._workers = ProcessPoolExecutor(max_workers=self.options.jobs, initializer=_worker_start,
-                                            initargs=(os.getpid(),))
+                                            initargs=(os.getpid(), self.options.preload))
 
     def _dead_workers(self) -> dict[str, str]:
         """Close the broken pool; the key of the task each worker that died was running, with how it died."""
@@ -306,8 +315,9 @@ def _died(cause: str, task: Task, raw: bool):
             "error_kind": "fault"}
 
 
-def _worker_start(parent: int) -> None:
-    """A pool worker's initializer: the worker dies with its parent, however the parent dies."""
+def _worker_start(parent: int, preload: tuple[str, ...] = ()) -> None:
+    """A pool worker's initializer: the worker dies with its parent, however the parent dies;
+    then it imports the modules its tasks need."""
     if sys.platform.startswith("linux"):
         import ctypes
 
@@ -322,6 +332,8 @@ def _worker_start(parent: int) -> None:
         _die()
 
     threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+    for module in preload:
+        importlib.import_module(module)
 
 
 def _die() -> None:

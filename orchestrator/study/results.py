@@ -22,7 +22,7 @@ class SystemResult:
     metrics: dict[str, Interval]           # criterion -> (estimate, lo, hi), units m/s^2, kN, m
     per_seed: dict[str, list[float]]       # criterion -> one full-record value per seed
     exact: dict[str, float] | None         # criterion -> frequency-domain value, linear systems only
-    frequency: np.ndarray                  # Hz, grid of the spectra below
+    frequency: np.ndarray                  # Hz, grid of the spectra below: the plotted bins (seeds.plotted)
     spectra: dict[str, np.ndarray]         # "ACC": weighted body acc (m/s^2)^2/Hz, "DTL": tyre load kN^2/Hz
     exact_spectra: dict[str, np.ndarray] | None
     first_record: pd.DataFrame             # the recorded time histories of the first seed

@@ -14,9 +14,10 @@ from __future__ import annotations
 
 from orchestrator.study import claims, response
 from orchestrator.study.kinds import registry as kinds
-from orchestrator.study.evaluate import combine_seeds, plot_variables, simulate_seed
+from orchestrator.study.evaluate import combine_seeds
 from orchestrator.study.execute import Executor
 from orchestrator.study.results import StudyResult
+from orchestrator.study.seeds import plot_variables, simulate_seed
 from orchestrator.study.spec import Scenario, criteria_outputs
 from orchestrator.study.verdicts import Finding
 

@@ -11,7 +11,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from orchestrator.analysis import linear
-from orchestrator.study.evaluate import PLOT_VARIABLES
+from orchestrator.study.seeds import PLOT_VARIABLES, PLOTTED_MARGIN, plotted
 from orchestrator.study.results import StudyResult, SystemResult
 from orchestrator.study.spec import UNITS
 
@@ -24,7 +24,7 @@ def plot_psd(system: SystemResult, result: StudyResult, path: Path, reference: S
     """Weighted body-acceleration PSD and tyre-load PSD, band shaded, exact and the reference system overlaid."""
     lo, hi = result.scenario.analysis.band
     f = system.frequency
-    shown = (f >= lo / 1.5) & (f <= hi * 1.5)
+    shown = plotted(f, (lo, hi))
     seeds = len(result.scenario.simulation.seeds)
     fig = Figure(figsize=(11, 4.2), constrained_layout=True)
     axes = fig.subplots(1, 2)
@@ -37,11 +37,11 @@ def plot_psd(system: SystemResult, result: StudyResult, path: Path, reference: S
             ax.loglog(f[shown], system.exact_spectra[c][shown], "k--", lw=1.0, label="exact (frequency domain)")
         if reference is not None:
             g = reference.frequency
-            near = (g >= lo / 1.5) & (g <= hi * 1.5)
+            near = plotted(g, (lo, hi))
             ax.loglog(g[near], reference.spectra[c][near], color="0.45", lw=0.8,
                       label=f"{reference.spec.name} (reference), {c} = {reference.metrics[c].value:#.4g}")
         ax.axvspan(lo, hi, color="0.92", zorder=0, label=f"criteria band {lo:g}-{hi:g} Hz")
-        ax.set_xlim(lo / 1.5, hi * 1.5)
+        ax.set_xlim(lo / PLOTTED_MARGIN, hi * PLOTTED_MARGIN)
         ax.set_xlabel("frequency, Hz")
         ax.set_ylabel(label)
         m = system.metrics[c]
