@@ -257,7 +257,7 @@ def _run(args) -> int:
         loaded = load(args.scenario, args.overrides)  # a mistake in it leaves earlier results alone
         folders.prepare(out)  # an --out that cannot be replaced or written is refused before the run
         result = run(loaded, executor)
-    files = document.write(result, out)
+        files = document.write(result, out, executor)  # its plots drawn by the workers
     if say:
         say(f"wrote {out}/: {', '.join(files)}")
     if executor.failed:  # written, but not a complete result (a rerun retries the points not failed by the input)

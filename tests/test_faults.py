@@ -103,7 +103,7 @@ def test_a_run_that_breaks_while_writing_leaves_the_previous_result_intact(capsy
     out = tmp_path / "out"
     before = earlier_result(out)
 
-    def breaks(result, folder):
+    def breaks(result, folder, *_):
         (folder / "metrics.csv").write_text("half written")
         raise fault("injected")
 

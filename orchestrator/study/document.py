@@ -30,7 +30,8 @@ from orchestrator.study.kinds import registry as kinds
 from orchestrator.study.claims import curve_table
 from orchestrator.study.results import StudyResult
 from orchestrator.study.spec import CRITERIA, UNITS
-from orchestrator.study.system_plots import damper_plots, plot_psd
+from orchestrator.study.execute import Executor
+from orchestrator.study.system_plots import system_figures
 
 __all__ = ["write", "metrics_table"]
 
@@ -39,24 +40,21 @@ NAMES = {"ACC": "weighted rms body acceleration", "DTL": "rms dynamic tyre load"
          "SWS": "rms suspension working space"}
 
 
-def write(result: StudyResult, out: Path) -> list[str]:
-    """Write all outputs to `out` (replaced whole, folders.write_folder); returns the file names."""
-    return folders.write_folder(out, lambda folder: _write_all(result, folder))
+def write(result: StudyResult, out: Path, executor: Executor | None = None) -> list[str]:
+    """Write all outputs to `out` (replaced whole, folders.write_folder); returns the file names.
+    The systems' plots are drawn on `executor` (default: in this process), in parallel on its workers."""
+    return folders.write_folder(out, lambda folder: _write_all(result, folder, executor or Executor()))
 
 
-def _write_all(result: StudyResult, folder: Path) -> list[str]:
+def _write_all(result: StudyResult, folder: Path, executor: Executor) -> list[str]:
     if result.responses:
         return _write_responses(result, folder)
     files = ["metrics.csv"]
     metrics = metrics_table(result)
     metrics.to_csv(folder / "metrics.csv", index=False, float_format="%.6g")
-    reference = next((s for s in result.systems if s.spec.name == result.scenario.reference), None)
-    for system in result.systems:
-        name = f"psd_{system.spec.name}.png"
-        plot_psd(system, result, folder / name, None if system is reference else reference)
-        files.append(name)
-    for system in result.systems:
-        files += damper_plots(system, folder)
+    figures = system_figures(result, folder)
+    executor.map(_draw, [(plot, *args) for _, plot, args in figures], [f"plot {name}" for name, _, _ in figures])
+    files += [name for name, _, _ in figures]
     if result.scenario.timeseries:
         _timeseries(result).to_csv(folder / "timeseries.csv", index=False, float_format="%.9g")
         files.append("timeseries.csv")
@@ -73,6 +71,11 @@ def _write_all(result: StudyResult, folder: Path) -> list[str]:
         files += ["curves.csv", "acc_dtl.png"]
     (folder / "report.md").write_text(_markdown(result, files), encoding="utf-8")
     return ["report.md"] + files
+
+
+def _draw(plot, *args) -> None:
+    """One figure drawn (an executor task)."""
+    plot(*args)
 
 
 def _acc_dtl_plot(result: StudyResult) -> bool:

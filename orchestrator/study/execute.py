@@ -121,15 +121,17 @@ def _call_or_raise(function, args):
 
 class Executor:
     """Runs a study's tasks where its Options say (see the module doc). Its local worker
-    processes are started on first use and kept for every later task until `close` (a
-    `with` block closes them); a pool broken by a dead worker is replaced. `failed` counts
-    the sweep points whose record is a failure (stored ones included), for the exit status."""
+    processes are started on first use (or by `start`) and kept for every later task until
+    `close` (the outermost of nested `with` blocks closes them); a pool broken by a dead
+    worker is replaced. `failed` counts the sweep points whose record is a failure (stored
+    ones included), for the exit status."""
 
     def __init__(self, options: Options | None = None):
         self.options = options or Options()
         self.failed = 0
         self._workers = None
         self._marks = None  # the folder where each worker notes the task it runs (see _dead_workers)
+        self._depth = 0  # nested with blocks: the outermost closes the workers
         remove_leftovers()  # of runs killed before they could
 
     def start(self) -> None:
@@ -140,10 +142,13 @@ class Executor:
             self._workers.submit(int)  # the first task launches the pool's processes
 
     def __enter__(self) -> "Executor":
+        self._depth += 1
         return self
 
     def __exit__(self, *exc_info) -> None:
-        self.close()
+        self._depth -= 1
+        if self._depth == 0:  # the outermost block: e.g. the CLI's, whose workers also draw the report's plots
+            self.close()
 
     def close(self) -> None:
         """Stop the worker processes (cancelling tasks not started); the next task starts new ones."""

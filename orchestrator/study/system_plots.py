@@ -6,6 +6,7 @@ against velocity (Figs 5.2, 6.5), and a second of a switchable damper's switchin
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -13,22 +14,38 @@ from matplotlib.figure import Figure
 from orchestrator.analysis import linear
 from orchestrator.study.seeds import PLOT_VARIABLES, PLOTTED_MARGIN, plotted
 from orchestrator.study.results import StudyResult, SystemResult
-from orchestrator.study.spec import UNITS
+from orchestrator.study.spec import UNITS, Scenario
 
-__all__ = ["plot_psd", "damper_plots", "SCATTER_POINTS"]
+__all__ = ["system_figures", "plot_psd", "SCATTER_POINTS"]
 
 SCATTER_POINTS = 20000  # most points a force-velocity scatter draws
 
 
-def plot_psd(system: SystemResult, result: StudyResult, path: Path, reference: SystemResult | None = None) -> None:
+def system_figures(result: StudyResult, folder: Path) -> list[tuple[str, Callable, tuple]]:
+    """Every plot of the study's systems as (file name, drawing function, its arguments): each is
+    drawn on its own, so they can be drawn in parallel. The PSD plots first, then the dampers'."""
+    reference = next((s for s in result.systems if s.spec.name == result.scenario.reference), None)
+    figures = [(f"psd_{s.spec.name}.png", plot_psd, (s, result.scenario, folder / f"psd_{s.spec.name}.png",
+                                                       None if s is reference else reference))
+               for s in result.systems]
+    for system in result.systems:
+        controller = system.spec.controller
+        if controller in DAMPER_PLOTS and set(PLOT_VARIABLES[controller]) <= set(system.first_record.columns):
+            prefix, plot = DAMPER_PLOTS[controller]
+            name = f"{prefix}_{system.spec.name}.png"
+            figures.append((name, plot, (system, folder / name)))
+    return figures
+
+
+def plot_psd(system: SystemResult, scenario: Scenario, path: Path, reference: SystemResult | None = None) -> None:
     """Weighted body-acceleration PSD and tyre-load PSD, band shaded, exact and the reference system overlaid."""
-    lo, hi = result.scenario.analysis.band
+    lo, hi = scenario.analysis.band
     f = system.frequency
     shown = plotted(f, (lo, hi))
-    seeds = len(result.scenario.simulation.seeds)
+    seeds = len(scenario.simulation.seeds)
     fig = Figure(figsize=(11, 4.2), constrained_layout=True)
     axes = fig.subplots(1, 2)
-    panels = [("ACC", f"weighted body acceleration ({result.scenario.analysis.weighting}), (m/s$^2$)$^2$/Hz"),
+    panels = [("ACC", f"weighted body acceleration ({scenario.analysis.weighting}), (m/s$^2$)$^2$/Hz"),
               ("DTL", "dynamic tyre load, kN$^2$/Hz")]
     for ax, (c, label) in zip(axes, panels):
         ax.loglog(f[shown], system.spectra[c][shown], lw=0.8,
@@ -50,19 +67,8 @@ def plot_psd(system: SystemResult, result: StudyResult, path: Path, reference: S
                       f" ({linear.UNSTABLE}: no exact value)" if system.unstable is not None else ""))
         ax.grid(True, which="both", lw=0.3)
         ax.legend(fontsize=8, loc="lower left")
-    fig.suptitle(f"{system.spec.name}: {result.scenario.title}", fontsize=10)
+    fig.suptitle(f"{system.spec.name}: {scenario.title}", fontsize=10)
     fig.savefig(path, dpi=120)
-
-
-def damper_plots(system: SystemResult, folder: Path) -> list[str]:
-    """The plot of the system's controller (PLOT_VARIABLES), if its first record has the variables."""
-    controller = system.spec.controller
-    if controller not in DAMPER_PLOTS or not set(PLOT_VARIABLES[controller]) <= set(system.first_record.columns):
-        return []
-    prefix, plot = DAMPER_PLOTS[controller]
-    name = f"{prefix}_{system.spec.name}.png"
-    plot(system, folder / name)
-    return [name]
 
 
 def _plot_force_velocity(system: SystemResult, path: Path) -> None:
