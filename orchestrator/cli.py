@@ -206,11 +206,13 @@ def _parser() -> argparse.ArgumentParser:
 
 def _identify_road(args) -> None:
     from orchestrator.identify import report, road
+    from orchestrator.progress import read_bar
 
-    found = road.identify_road(args.measurements, args.rms, speed=args.speed, vehicle=args.vehicle, band=args.band,
-                               signals=args.signals, fit=args.fit, p=args.p, arm_position=args.arm_position,
-                               n_co=args.n_co, confidence=args.confidence, out=args.out,
-                               scenario=args.write_scenario is not None)
+    with read_bar() as progress:
+        found = road.identify_road(args.measurements, args.rms, speed=args.speed, vehicle=args.vehicle,
+                                   band=args.band, signals=args.signals, fit=args.fit, p=args.p,
+                                   arm_position=args.arm_position, n_co=args.n_co, confidence=args.confidence,
+                                   out=args.out, scenario=args.write_scenario is not None, progress=progress)
     for line in found.summary:
         print(line)
     print(f"wrote {found.out}/: {', '.join(found.files)}", file=sys.stderr)

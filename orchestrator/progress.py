@@ -1,6 +1,7 @@
 """The command line's progress bars (tqdm, on stderr): a simulation's macro steps, driven
-by the master's progress callback, and a sweep's points, driven by the study's executor
-(neither the master nor the study prints anything itself)."""
+by the master's progress callback, a large file's bytes as it is read (the measurements
+of identify-road), and a sweep's points, driven by the study's executor (neither the
+master, the readers nor the study print anything themselves)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from collections.abc import Callable, Iterator
 import sys
 from contextlib import contextmanager
 
-__all__ = ["step_bar", "SweepBar"]
+__all__ = ["step_bar", "read_bar", "SweepBar"]
 
 
 @contextmanager
@@ -31,6 +32,28 @@ def step_bar(enabled: bool = True) -> Iterator[Callable[[int, int], None] | None
     finally:
         for bar in bars:
             bar.close()
+
+
+@contextmanager
+def read_bar(enabled: bool = True) -> Iterator[Callable[[int, int], None] | None]:
+    """Yield a progress(bytes read, size) callback for a file reader that draws a bar once a
+    read lasts over a second (None when not enabled); closed on leaving."""
+    if not enabled:
+        yield None
+        return
+    from tqdm import tqdm
+
+    bar = tqdm(total=0, unit="B", unit_scale=True, unit_divisor=1024, desc="reading", leave=False,
+               disable=None, delay=1.0, file=sys.stderr)  # off off-terminal; short reads show nothing
+
+    def progress(done: int, size: int) -> None:
+        bar.total = size
+        bar.update(done - bar.n)
+
+    try:
+        yield progress
+    finally:
+        bar.close()
 
 
 class SweepBar:

@@ -11,6 +11,7 @@ import pytest
 
 from conftest import ROOT, fmu_path
 from orchestrator import cli
+from orchestrator.errors import ConfigError
 from orchestrator.fmi.master import simulate
 from orchestrator.fmi.system import Component, Connection, System
 from orchestrator.study import load as loader
@@ -292,3 +293,35 @@ def test_malformed_rms_file(capsys, tmp_path):
         capsys, "identify-road", "--rms", bad)
     assert one_error(capsys, "identify-road", "--rms", tmp_path / "none.toml").endswith(
         "none.toml: no such rms-values file")
+
+
+def test_notes_and_blank_lines_among_the_rows_are_skipped(tmp_path, good_rows):
+    # the C parser reads plain rows; a file with notes or blank lines among them is read line by
+    # line, to the same values, and a time error names the line it is on
+    from orchestrator.identify import measurements
+
+    plain = measurements.read_csv(write_csv(tmp_path / "plain.csv", good_rows))
+    lines = (tmp_path / "plain.csv").read_text().splitlines()
+    lines[50:50] = ["# a note among the rows", "", "   "]
+    noted = tmp_path / "noted.csv"
+    noted.write_text("\n".join(lines) + "\n")
+    read = measurements.read_csv(noted)
+    assert np.array_equal(read.time, plain.time)
+    assert all(np.array_equal(read.signals[s], plain.signals[s]) for s in plain.signals)
+    rows = good_rows.copy()
+    rows[100, 0] = rows[98, 0]
+    lines = write_csv(tmp_path / "bad.csv", rows).read_text().splitlines()
+    lines[50:50] = ["# a note among the rows", ""]
+    (tmp_path / "bad.csv").write_text("\n".join(lines) + "\n")
+    with pytest.raises(ConfigError, match="line 105, column time = 0.98: does not increase"):
+        measurements.read_csv(tmp_path / "bad.csv")
+
+
+def test_reading_reports_its_progress_to_the_end_of_the_file(tmp_path, good_rows):
+    from orchestrator.identify import measurements
+
+    path = write_csv(tmp_path / "m.csv", good_rows)
+    seen = []
+    measurements.read_csv(path, progress=lambda done, size: seen.append((done, size)))
+    assert seen and seen[-1] == (path.stat().st_size, path.stat().st_size)
+    assert [done for done, _ in seen] == sorted(done for done, _ in seen)

@@ -28,14 +28,16 @@ class Identification:
 
 
 def identify_road(csv=None, rms=None, *, speed=None, vehicle=(), band=None, signals=None, fit="G,p", p=None,
-                  arm_position=None, n_co=None, confidence=0.95, out=None, scenario=False) -> Identification:
+                  arm_position=None, n_co=None, confidence=0.95, out=None, scenario=False,
+                  progress=None) -> Identification:
     """Identify a road from `csv` (time histories, needs `speed`) or from `rms` (a TOML
     of rms values, which gives each road's speed, band and signals).
 
     `vehicle` is KEY=VALUE texts (``fit.parse_vehicle``), `fit` the fitted names
     ("G,p,Ct"), `signals` the CSV columns to fit ("body_acceleration,..."; default
     all); None elsewhere means the default of ``orchestrator.identify.fit``. `out`
-    defaults to results/identify-<file name>; `scenario` asks for the scenario text.
+    defaults to results/identify-<file name>; `scenario` asks for the scenario text;
+    `progress(bytes read, size)` is called as the CSV is read (measurements.read_csv).
     """
     if (csv is None) == (rms is None):
         raise ConfigError("identify-road: give either MEASUREMENTS.csv (with --speed) or --rms VALUES.toml")
@@ -62,7 +64,7 @@ def identify_road(csv=None, rms=None, *, speed=None, vehicle=(), band=None, sign
     speed = fitting.check_speed(speed)
     car = fitting.parse_vehicle(vehicle)
     band = fitting.PSD_BAND if band is None else tuple(band)
-    measured = measurements.read_csv(csv, _signals(signals))
+    measured = measurements.read_csv(csv, _signals(signals), progress)
     out = out or Path("results") / f"identify-{Path(csv).stem}"
     folders.prepare(out)  # refused before the fit, not after
     result = fitting.fit_psd(measured, speed, car, band, names, fitting.ARM_POSITION if arm is None else arm,
