@@ -72,6 +72,8 @@ bench: fmus
 	$(PY) tests/benchmarks/bench_stepping.py
 	$(PY) tests/benchmarks/bench_sweeps.py
 	$(PY) tests/benchmarks/bench_imports.py
+	$(PY) tests/benchmarks/bench_scenario.py
+	$(PY) tests/benchmarks/bench_identify.py
 
 clean:
 	rm -rf build fmus/*.fmu results

@@ -239,27 +239,25 @@ def _run(args) -> int:
         raise ConfigError(f"--jobs {args.jobs}: a number of worker processes >= 1 is required")
     scheduler = _scheduler(args.scheduler)
     from orchestrator.progress import SweepBar, step_bar
+    from orchestrator.report import folders
+    from orchestrator.study import document
     from orchestrator.study.execute import Executor, Options
+    from orchestrator.study.load import load
+    from orchestrator.study.run import run
 
     out = args.out or Path("results") / args.scenario.stem
+    loaded = load(args.scenario, args.overrides)  # a mistake in it leaves earlier results alone
+    folders.prepare(out)  # an --out that cannot be replaced or written is refused before the run
     say = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     store = args.store or out.parent / ".sweeps" / out.name  # beside the results, which document.write replaces
     executor = Executor(Options(jobs=args.jobs, store=store, scheduler=scheduler, restart=args.restart,
                                 progress=None if args.quiet else SweepBar(), status=say,
-                                step_bar=None if args.quiet else step_bar, preload=("orchestrator.study.seeds",)))
-    # the workers start first and import what the simulations need while this process imports
-    # the analysis and the report and loads the scenario
+                                step_bar=None if args.quiet else step_bar))
+    # the workers, forked once this process has imported everything (so they import nothing),
+    # serve the simulations, the sweeps and then the drawing of the report's plots
     with executor:
-        executor.start()
-        from orchestrator.report import folders
-        from orchestrator.study import document
-        from orchestrator.study.load import load
-        from orchestrator.study.run import run
-
-        loaded = load(args.scenario, args.overrides)  # a mistake in it leaves earlier results alone
-        folders.prepare(out)  # an --out that cannot be replaced or written is refused before the run
         result = run(loaded, executor)
-        files = document.write(result, out, executor)  # its plots drawn by the workers
+        files = document.write(result, out, executor)
     if say:
         say(f"wrote {out}/: {', '.join(files)}")
     if executor.failed:  # written, but not a complete result (a rerun retries the points not failed by the input)

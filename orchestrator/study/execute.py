@@ -39,7 +39,6 @@ not depend on where.
 
 from __future__ import annotations
 
-import importlib
 import os
 import shutil
 import signal
@@ -80,7 +79,6 @@ class Options:
     status: Callable[[str], None] | None = None  # a short line as each task is done
     step_bar: Callable | None = None   # in-process simulations: a context manager yielding the master's
                                        # progress(done, total) callback (orchestrator.progress.step_bar)
-    preload: tuple[str, ...] = ()      # modules each local worker imports as it starts (what its tasks need)
 
 
 @dataclass
@@ -121,7 +119,7 @@ def _call_or_raise(function, args):
 
 class Executor:
     """Runs a study's tasks where its Options say (see the module doc). Its local worker
-    processes are started on first use (or by `start`) and kept for every later task until
+    processes are started on first use and kept for every later task until
     `close` (the outermost of nested `with` blocks closes them); a pool broken by a dead
     worker is replaced. `failed` counts the sweep points whose record is a failure (stored
     ones included), for the exit status."""
@@ -133,13 +131,6 @@ class Executor:
         self._marks = None  # the folder where each worker notes the task it runs (see _dead_workers)
         self._depth = 0  # nested with blocks: the outermost closes the workers
         remove_leftovers()  # of runs killed before they could
-
-    def start(self) -> None:
-        """Start the local worker processes now rather than at the first task, so that they
-        import Options.preload while this process is still loading the study."""
-        if self._workers is None and not self.in_process and not self.options.scheduler:
-            self._start_workers()
-            self._workers.submit(int)  # the first task launches the pool's processes
 
     def __enter__(self) -> "Executor":
         self._depth += 1
@@ -285,7 +276,7 @@ class Executor:
 
         self._marks = tempfile.mkdtemp(prefix=f"cosim-{os.getpid()}-workers-")
         self._workers = ProcessPoolExecutor(max_workers=self.options.jobs, initializer=_worker_start,
-                                            initargs=(os.getpid(), self.options.preload))
+                                            initargs=(os.getpid(),))
 
     def _dead_workers(self) -> dict[str, str]:
         """Close the broken pool; the key of the task each worker that died was running, with how it died."""
@@ -320,9 +311,8 @@ def _died(cause: str, task: Task, raw: bool):
             "error_kind": "fault"}
 
 
-def _worker_start(parent: int, preload: tuple[str, ...] = ()) -> None:
-    """A pool worker's initializer: the worker dies with its parent, however the parent dies;
-    then it imports the modules its tasks need."""
+def _worker_start(parent: int) -> None:
+    """A pool worker's initializer: the worker dies with its parent, however the parent dies."""
     if sys.platform.startswith("linux"):
         import ctypes
 
@@ -337,8 +327,6 @@ def _worker_start(parent: int, preload: tuple[str, ...] = ()) -> None:
         _die()
 
     threading.Thread(target=watch, name="parent-watch", daemon=True).start()
-    for module in preload:
-        importlib.import_module(module)
 
 
 def _die() -> None:

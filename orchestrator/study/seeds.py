@@ -1,9 +1,10 @@
 """One seed of one system simulated and analysed where it ran: its criteria, the band mean
 squares of its batches and its periodograms (what a pool worker computes and sends back).
 
-This module imports only what a worker needs (numpy, pandas, the FMI master and the
-criteria), so a pool worker that preloads it starts quickly and small; the seeds are
-combined, and the exact values computed, in orchestrator.study.evaluate.
+This module imports only what a seed needs (numpy, pandas, the FMI master and the
+criteria: no scipy, no matplotlib), so a worker that imports nothing else, e.g. on Dask,
+stays small; the seeds are combined, and the exact values computed, in
+orchestrator.study.evaluate.
 """
 
 from __future__ import annotations
