@@ -13,6 +13,7 @@ it replaces only once complete (orchestrator.report.folders).
 
 from __future__ import annotations
 
+import io
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -42,7 +43,8 @@ NAMES = {"ACC": "weighted rms body acceleration", "DTL": "rms dynamic tyre load"
 
 def write(result: StudyResult, out: Path, executor: Executor | None = None) -> list[str]:
     """Write all outputs to `out` (replaced whole, folders.write_folder); returns the file names.
-    The systems' plots are drawn on `executor` (default: in this process), in parallel on its workers."""
+    The systems' plots are drawn on `executor` (default: in this process), in parallel on its
+    workers, and written here."""
     return folders.write_folder(out, lambda folder: _write_all(result, folder, executor or Executor()))
 
 
@@ -52,9 +54,12 @@ def _write_all(result: StudyResult, folder: Path, executor: Executor) -> list[st
     files = ["metrics.csv"]
     metrics = metrics_table(result)
     metrics.to_csv(folder / "metrics.csv", index=False, float_format="%.6g")
-    figures = system_figures(result, folder)
-    executor.map(_draw, [(plot, *args) for _, plot, args in figures], [f"plot {name}" for name, _, _ in figures])
-    files += [name for name, _, _ in figures]
+    figures = system_figures(result)
+    drawn = executor.map(_draw, [(plot, arguments) for _, plot, arguments in figures],
+                         [f"plot {name}" for name, _, _ in figures])
+    for (name, _, _), png in zip(figures, drawn):
+        (folder / name).write_bytes(png)  # here: a worker may not see this folder (Dask)
+        files.append(name)
     if result.scenario.timeseries:
         _timeseries(result).to_csv(folder / "timeseries.csv", index=False, float_format="%.9g")
         files.append("timeseries.csv")
@@ -73,9 +78,11 @@ def _write_all(result: StudyResult, folder: Path, executor: Executor) -> list[st
     return ["report.md"] + files
 
 
-def _draw(plot, *args) -> None:
-    """One figure drawn (an executor task)."""
-    plot(*args)
+def _draw(plot, arguments: dict) -> bytes:
+    """One figure drawn (an executor task): its PNG file's bytes."""
+    png = io.BytesIO()
+    plot(**arguments, path=png)
+    return png.getvalue()
 
 
 def _acc_dtl_plot(result: StudyResult) -> bool:

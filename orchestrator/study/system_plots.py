@@ -6,7 +6,7 @@ against velocity (Figs 5.2, 6.5), and a second of a switchable damper's switchin
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Callable
+from typing import IO, Callable
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -21,23 +21,23 @@ __all__ = ["system_figures", "plot_psd", "SCATTER_POINTS"]
 SCATTER_POINTS = 20000  # most points a force-velocity scatter draws
 
 
-def system_figures(result: StudyResult, folder: Path) -> list[tuple[str, Callable, tuple]]:
-    """Every plot of the study's systems as (file name, drawing function, its arguments): each is
-    drawn on its own, so they can be drawn in parallel. The PSD plots first, then the dampers'."""
+def system_figures(result: StudyResult) -> list[tuple[str, Callable, dict]]:
+    """Every plot of the study's systems as (file name, drawing function, its arguments but the
+    path): each is drawn on its own, so they can be drawn in parallel. The PSD plots first, then
+    the dampers'."""
     reference = next((s for s in result.systems if s.spec.name == result.scenario.reference), None)
-    figures = [(f"psd_{s.spec.name}.png", plot_psd, (s, result.scenario, folder / f"psd_{s.spec.name}.png",
-                                                       None if s is reference else reference))
+    figures = [(f"psd_{s.spec.name}.png", plot_psd,
+                {"system": s, "scenario": result.scenario, "reference": None if s is reference else reference})
                for s in result.systems]
     for system in result.systems:
         controller = system.spec.controller
         if controller in DAMPER_PLOTS and set(PLOT_VARIABLES[controller]) <= set(system.first_record.columns):
             prefix, plot = DAMPER_PLOTS[controller]
-            name = f"{prefix}_{system.spec.name}.png"
-            figures.append((name, plot, (system, folder / name)))
+            figures.append((f"{prefix}_{system.spec.name}.png", plot, {"system": system}))
     return figures
 
 
-def plot_psd(system: SystemResult, scenario: Scenario, path: Path, reference: SystemResult | None = None) -> None:
+def plot_psd(system: SystemResult, scenario: Scenario, path: Path | IO[bytes], reference: SystemResult | None = None) -> None:
     """Weighted body-acceleration PSD and tyre-load PSD, band shaded, exact and the reference system overlaid."""
     lo, hi = scenario.analysis.band
     f = system.frequency
@@ -68,10 +68,10 @@ def plot_psd(system: SystemResult, scenario: Scenario, path: Path, reference: Sy
         ax.grid(True, which="both", lw=0.3)
         ax.legend(fontsize=8, loc="lower left")
     fig.suptitle(f"{system.spec.name}: {scenario.title}", fontsize=10)
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, format="png")
 
 
-def _plot_force_velocity(system: SystemResult, path: Path) -> None:
+def _plot_force_velocity(system: SystemResult, path: Path | IO[bytes]) -> None:
     """Damper force against suspension velocity over the first seed's record, with the valve's limits
     (Figs 5.2, 6.5)."""
     frame, car = system.first_record, system.spec.vehicle_values
@@ -93,10 +93,10 @@ def _plot_force_velocity(system: SystemResult, path: Path) -> None:
     ax.set_ylabel("damper force, kN (positive in compression)")
     ax.set_title(f"{system.spec.name}: force against velocity", fontsize=10)
     ax.legend(fontsize=8, loc="upper left", markerscale=8)
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, format="png")
 
 
-def _plot_switching(system: SystemResult, path: Path) -> None:
+def _plot_switching(system: SystemResult, path: Path | IO[bytes]) -> None:
     """The first second of the record: body and relative velocity, demanded and actual coefficient (Figs 6.3, 6.4)."""
     frame = system.first_record
     frame = frame[frame["time"] < frame["time"].iloc[0] + 1.0]
@@ -116,7 +116,7 @@ def _plot_switching(system: SystemResult, path: Path) -> None:
     bottom.set_xlabel("time, s")
     bottom.legend(fontsize=8)
     top.set_title(f"{system.spec.name}: one second of switching", fontsize=10)
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, format="png")
 
 
 #: File prefix and plot for each controller in PLOT_VARIABLES.

@@ -69,8 +69,9 @@ def main() -> None:
         sys.exit("bench_identify: the runs' estimates.csv differ")
     wall = statistics.median(r.seconds for r in runs)
     rss = statistics.median(r.peak_rss for r in runs)
-    print(f"identify-road on {rows:.3g} rows ({size / 1e6:.0f} MB): wall {wall:.2f} s, peak RSS {rss / 1e6:.0f} MB, "
-          f"median of {repeats}; estimates.csv the same in every run")
+    cpu = statistics.median(r.cpu_seconds for r in runs)
+    print(f"identify-road on {rows:.3g} rows ({size / 1e6:.0f} MB): wall {wall:.2f} s (CPU {cpu:.1f} s), "
+          f"peak RSS {rss / 1e6:.0f} MB, median of {repeats}; estimates.csv the same in every run")
     if not args.quick:
         print(f"  target wall <= {WALL_GOAL:g} s: {'met' if wall <= WALL_GOAL else 'NOT met'}")
         print(f"  target peak RSS <= {RSS_GOAL / 1e9:g} GB: {'met' if rss <= RSS_GOAL else 'NOT met'}")

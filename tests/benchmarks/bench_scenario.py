@@ -51,7 +51,8 @@ def run_condb(repeats: int, extra: list[str]) -> None:
         sys.exit("bench_scenario: the runs' metrics.csv differ")
     wall = statistics.median(r.seconds for r in runs)
     rss = statistics.median(r.peak_rss for r in runs)
-    print(f"condB run{' (quick)' if extra else ''}: wall {wall:.2f} s, peak RSS (process + workers) "
+    cpu = statistics.median(r.cpu_seconds for r in runs)
+    print(f"condB run{' (quick)' if extra else ''}: wall {wall:.2f} s (CPU {cpu:.1f} s), peak RSS (process + workers) "
           f"{rss / 1e6:.0f} MB, median of {repeats}; metrics.csv the same in every run")
     if not extra:
         print(f"  target wall <= {WALL_GOAL:g} s: {verdict(wall <= WALL_GOAL)}")

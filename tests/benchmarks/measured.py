@@ -10,6 +10,7 @@ is an upper bound of the memory used.
 
 from __future__ import annotations
 
+import resource
 import subprocess
 import threading
 import time
@@ -23,6 +24,7 @@ __all__ = ["Measured", "run_measured"]
 @dataclass(frozen=True)
 class Measured:
     seconds: float      # wall time
+    cpu_seconds: float  # user + system time of the process and every descendant it waited for
     peak_rss: int       # bytes: the largest sum of RSS over the process tree
     returncode: int
     stderr: str
@@ -44,7 +46,7 @@ def _tree_rss(process: psutil.Process) -> int:
 
 def run_measured(command: list[str], interval: float = 0.02, **popen) -> Measured:
     """Run `command` to its end (stdout discarded, stderr kept), sampling its tree's RSS."""
-    start = time.perf_counter()
+    start, before = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
     child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, **popen)
     watched = psutil.Process(child.pid)
     peak = 0
@@ -56,4 +58,6 @@ def run_measured(command: list[str], interval: float = 0.02, **popen) -> Measure
         time.sleep(interval)
     seconds = time.perf_counter() - start
     reader.join()
-    return Measured(seconds=seconds, peak_rss=peak, returncode=child.returncode, stderr="".join(stderr_chunks))
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return Measured(seconds=seconds, cpu_seconds=cpu, peak_rss=peak, returncode=child.returncode, stderr="".join(stderr_chunks))
