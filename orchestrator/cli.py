@@ -206,11 +206,13 @@ def _parser() -> argparse.ArgumentParser:
 
 def _identify_road(args) -> None:
     from orchestrator.identify import report, road
+    from orchestrator.progress import read_bar
 
-    found = road.identify_road(args.measurements, args.rms, speed=args.speed, vehicle=args.vehicle, band=args.band,
-                               signals=args.signals, fit=args.fit, p=args.p, arm_position=args.arm_position,
-                               n_co=args.n_co, confidence=args.confidence, out=args.out,
-                               scenario=args.write_scenario is not None)
+    with read_bar() as progress:
+        found = road.identify_road(args.measurements, args.rms, speed=args.speed, vehicle=args.vehicle,
+                                   band=args.band, signals=args.signals, fit=args.fit, p=args.p,
+                                   arm_position=args.arm_position, n_co=args.n_co, confidence=args.confidence,
+                                   out=args.out, scenario=args.write_scenario is not None, progress=progress)
     for line in found.summary:
         print(line)
     print(f"wrote {found.out}/: {', '.join(found.files)}", file=sys.stderr)
@@ -251,8 +253,11 @@ def _run(args) -> int:
     executor = Executor(Options(jobs=args.jobs, store=store, scheduler=scheduler, restart=args.restart,
                                 progress=None if args.quiet else SweepBar(), status=say,
                                 step_bar=None if args.quiet else step_bar))
-    result = run(loaded, executor)
-    files = document.write(result, out)
+    # the workers, forked once this process has imported everything (so they import nothing),
+    # serve the simulations, the sweeps and then the drawing of the report's plots
+    with executor:
+        result = run(loaded, executor)
+        files = document.write(result, out, executor)
     if say:
         say(f"wrote {out}/: {', '.join(files)}")
     if executor.failed:  # written, but not a complete result (a rerun retries the points not failed by the input)

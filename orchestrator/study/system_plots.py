@@ -6,29 +6,46 @@ against velocity (Figs 5.2, 6.5), and a second of a switchable damper's switchin
 from __future__ import annotations
 
 from pathlib import Path
+from typing import IO, Callable
 
 import numpy as np
 from matplotlib.figure import Figure
 
 from orchestrator.analysis import linear
-from orchestrator.study.evaluate import PLOT_VARIABLES
+from orchestrator.study.seeds import PLOT_VARIABLES, PLOTTED_MARGIN, plotted
 from orchestrator.study.results import StudyResult, SystemResult
-from orchestrator.study.spec import UNITS
+from orchestrator.study.spec import UNITS, Scenario
 
-__all__ = ["plot_psd", "damper_plots", "SCATTER_POINTS"]
+__all__ = ["system_figures", "plot_psd", "SCATTER_POINTS"]
 
 SCATTER_POINTS = 20000  # most points a force-velocity scatter draws
 
 
-def plot_psd(system: SystemResult, result: StudyResult, path: Path, reference: SystemResult | None = None) -> None:
+def system_figures(result: StudyResult) -> list[tuple[str, Callable, dict]]:
+    """Every plot of the study's systems as (file name, drawing function, its arguments but the
+    path): each is drawn on its own, so they can be drawn in parallel. The PSD plots first, then
+    the dampers'."""
+    reference = next((s for s in result.systems if s.spec.name == result.scenario.reference), None)
+    figures = [(f"psd_{s.spec.name}.png", plot_psd,
+                {"system": s, "scenario": result.scenario, "reference": None if s is reference else reference})
+               for s in result.systems]
+    for system in result.systems:
+        controller = system.spec.controller
+        if controller in DAMPER_PLOTS and set(PLOT_VARIABLES[controller]) <= set(system.first_record.columns):
+            prefix, plot = DAMPER_PLOTS[controller]
+            figures.append((f"{prefix}_{system.spec.name}.png", plot, {"system": system}))
+    return figures
+
+
+def plot_psd(system: SystemResult, scenario: Scenario, path: Path | IO[bytes], reference: SystemResult | None = None) -> None:
     """Weighted body-acceleration PSD and tyre-load PSD, band shaded, exact and the reference system overlaid."""
-    lo, hi = result.scenario.analysis.band
+    lo, hi = scenario.analysis.band
     f = system.frequency
-    shown = (f >= lo / 1.5) & (f <= hi * 1.5)
-    seeds = len(result.scenario.simulation.seeds)
+    shown = plotted(f, (lo, hi))
+    seeds = len(scenario.simulation.seeds)
     fig = Figure(figsize=(11, 4.2), constrained_layout=True)
     axes = fig.subplots(1, 2)
-    panels = [("ACC", f"weighted body acceleration ({result.scenario.analysis.weighting}), (m/s$^2$)$^2$/Hz"),
+    panels = [("ACC", f"weighted body acceleration ({scenario.analysis.weighting}), (m/s$^2$)$^2$/Hz"),
               ("DTL", "dynamic tyre load, kN$^2$/Hz")]
     for ax, (c, label) in zip(axes, panels):
         ax.loglog(f[shown], system.spectra[c][shown], lw=0.8,
@@ -37,11 +54,11 @@ def plot_psd(system: SystemResult, result: StudyResult, path: Path, reference: S
             ax.loglog(f[shown], system.exact_spectra[c][shown], "k--", lw=1.0, label="exact (frequency domain)")
         if reference is not None:
             g = reference.frequency
-            near = (g >= lo / 1.5) & (g <= hi * 1.5)
+            near = plotted(g, (lo, hi))
             ax.loglog(g[near], reference.spectra[c][near], color="0.45", lw=0.8,
                       label=f"{reference.spec.name} (reference), {c} = {reference.metrics[c].value:#.4g}")
         ax.axvspan(lo, hi, color="0.92", zorder=0, label=f"criteria band {lo:g}-{hi:g} Hz")
-        ax.set_xlim(lo / 1.5, hi * 1.5)
+        ax.set_xlim(lo / PLOTTED_MARGIN, hi * PLOTTED_MARGIN)
         ax.set_xlabel("frequency, Hz")
         ax.set_ylabel(label)
         m = system.metrics[c]
@@ -50,22 +67,11 @@ def plot_psd(system: SystemResult, result: StudyResult, path: Path, reference: S
                       f" ({linear.UNSTABLE}: no exact value)" if system.unstable is not None else ""))
         ax.grid(True, which="both", lw=0.3)
         ax.legend(fontsize=8, loc="lower left")
-    fig.suptitle(f"{system.spec.name}: {result.scenario.title}", fontsize=10)
-    fig.savefig(path, dpi=120)
+    fig.suptitle(f"{system.spec.name}: {scenario.title}", fontsize=10)
+    fig.savefig(path, dpi=120, format="png")
 
 
-def damper_plots(system: SystemResult, folder: Path) -> list[str]:
-    """The plot of the system's controller (PLOT_VARIABLES), if its first record has the variables."""
-    controller = system.spec.controller
-    if controller not in DAMPER_PLOTS or not set(PLOT_VARIABLES[controller]) <= set(system.first_record.columns):
-        return []
-    prefix, plot = DAMPER_PLOTS[controller]
-    name = f"{prefix}_{system.spec.name}.png"
-    plot(system, folder / name)
-    return [name]
-
-
-def _plot_force_velocity(system: SystemResult, path: Path) -> None:
+def _plot_force_velocity(system: SystemResult, path: Path | IO[bytes]) -> None:
     """Damper force against suspension velocity over the first seed's record, with the valve's limits
     (Figs 5.2, 6.5)."""
     frame, car = system.first_record, system.spec.vehicle_values
@@ -87,10 +93,10 @@ def _plot_force_velocity(system: SystemResult, path: Path) -> None:
     ax.set_ylabel("damper force, kN (positive in compression)")
     ax.set_title(f"{system.spec.name}: force against velocity", fontsize=10)
     ax.legend(fontsize=8, loc="upper left", markerscale=8)
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, format="png")
 
 
-def _plot_switching(system: SystemResult, path: Path) -> None:
+def _plot_switching(system: SystemResult, path: Path | IO[bytes]) -> None:
     """The first second of the record: body and relative velocity, demanded and actual coefficient (Figs 6.3, 6.4)."""
     frame = system.first_record
     frame = frame[frame["time"] < frame["time"].iloc[0] + 1.0]
@@ -110,7 +116,7 @@ def _plot_switching(system: SystemResult, path: Path) -> None:
     bottom.set_xlabel("time, s")
     bottom.legend(fontsize=8)
     top.set_title(f"{system.spec.name}: one second of switching", fontsize=10)
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, format="png")
 
 
 #: File prefix and plot for each controller in PLOT_VARIABLES.
