@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import statistics
 import sys
 import tempfile
 from pathlib import Path
@@ -23,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from measured import run_measured  # noqa: E402
+from measured import medians_of_runs  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
@@ -52,24 +51,14 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="10^5 rows, one run; no timing judged")
     args = parser.parse_args()
     rows, repeats = (100_000, 1) if args.quick else (args.rows, args.repeats)
-    runs, estimates = [], set()
     with tempfile.TemporaryDirectory(prefix="bench-identify-") as work:
         csv = Path(work) / "measurements.csv"
         write_measurements(csv, rows)
         size = csv.stat().st_size
-        for k in range(repeats):
-            out = Path(work) / f"out-{k}"
-            done = run_measured([sys.executable, "-m", "orchestrator", "identify-road", str(csv), "--speed", "20",
-                                 "--out", str(out)], cwd=ROOT, env=ENV)
-            if done.returncode != 0:
-                sys.exit(f"bench_identify: identify-road failed (status {done.returncode}): {done.stderr.strip()}")
-            runs.append(done)
-            estimates.add((out / "estimates.csv").read_text())
-    if len(estimates) != 1:
-        sys.exit("bench_identify: the runs' estimates.csv differ")
-    wall = statistics.median(r.seconds for r in runs)
-    rss = statistics.median(r.peak_rss for r in runs)
-    cpu = statistics.median(r.cpu_seconds for r in runs)
+        wall, rss, cpu = medians_of_runs(
+            "bench_identify", lambda out: [sys.executable, "-m", "orchestrator", "identify-road", str(csv),
+                                           "--speed", "20", "--out", str(out)],
+            "estimates.csv", Path(work), repeats, cwd=ROOT, env=ENV)
     print(f"identify-road on {rows:.3g} rows ({size / 1e6:.0f} MB): wall {wall:.2f} s (CPU {cpu:.1f} s), "
           f"peak RSS {rss / 1e6:.0f} MB, median of {repeats}; estimates.csv the same in every run")
     if not args.quick:

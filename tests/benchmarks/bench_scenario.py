@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from measured import run_measured  # noqa: E402
+from measured import medians_of_runs  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
@@ -37,21 +37,11 @@ def verdict(met: bool) -> str:
 
 
 def run_condb(repeats: int, extra: list[str]) -> None:
-    runs, tables = [], set()
     with tempfile.TemporaryDirectory(prefix="bench-scenario-") as work:
-        for k in range(repeats):
-            out = Path(work) / f"condB-{k}"
-            done = run_measured([sys.executable, "-m", "orchestrator", "run", str(SCENARIO), "--out", str(out),
-                                 "--quiet", *extra], cwd=ROOT, env=ENV)
-            if done.returncode != 0:
-                sys.exit(f"bench_scenario: condB failed (status {done.returncode}): {done.stderr.strip()}")
-            runs.append(done)
-            tables.add((out / "metrics.csv").read_text())
-    if len(tables) != 1:
-        sys.exit("bench_scenario: the runs' metrics.csv differ")
-    wall = statistics.median(r.seconds for r in runs)
-    rss = statistics.median(r.peak_rss for r in runs)
-    cpu = statistics.median(r.cpu_seconds for r in runs)
+        wall, rss, cpu = medians_of_runs(
+            "bench_scenario", lambda out: [sys.executable, "-m", "orchestrator", "run", str(SCENARIO), "--out",
+                                           str(out), "--quiet", *extra],
+            "metrics.csv", Path(work), repeats, cwd=ROOT, env=ENV)
     print(f"condB run{' (quick)' if extra else ''}: wall {wall:.2f} s (CPU {cpu:.1f} s), peak RSS (process + workers) "
           f"{rss / 1e6:.0f} MB, median of {repeats}; metrics.csv the same in every run")
     if not extra:

@@ -11,14 +11,17 @@ is an upper bound of the memory used.
 from __future__ import annotations
 
 import resource
+import statistics
 import subprocess
+import sys
 import threading
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import psutil
 
-__all__ = ["Measured", "run_measured"]
+__all__ = ["Measured", "run_measured", "medians_of_runs"]
 
 
 @dataclass(frozen=True)
@@ -61,3 +64,20 @@ def run_measured(command: list[str], interval: float = 0.02, **popen) -> Measure
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     return Measured(seconds=seconds, cpu_seconds=cpu, peak_rss=peak, returncode=child.returncode, stderr="".join(stderr_chunks))
+
+
+def medians_of_runs(name: str, command_of, result: str, work: Path, repeats: int, **popen) -> tuple[float, float, float]:
+    """Run `command_of(out)` `repeats` times, each with its own folder `out` in `work`; exit
+    naming `name` if a run fails or the runs' `result` files differ. The medians of wall
+    time, peak RSS and CPU time."""
+    runs, results = [], set()
+    for k in range(repeats):
+        out = Path(work) / f"out-{k}"
+        done = run_measured(command_of(out), **popen)
+        if done.returncode != 0:
+            sys.exit(f"{name}: the run failed (status {done.returncode}): {done.stderr.strip()}")
+        runs.append(done)
+        results.add((out / result).read_text())
+    if len(results) != 1:
+        sys.exit(f"{name}: the runs' {result} differ")
+    return tuple(statistics.median(getattr(r, field) for r in runs) for field in ("seconds", "peak_rss", "cpu_seconds"))
