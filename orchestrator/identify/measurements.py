@@ -178,10 +178,11 @@ def _read_numbers(handle, columns: list[int], size: int, progress) -> list[np.nd
 
     reader = _Watched(handle, size, progress)
     chunks: list[np.ndarray] = []
+    # each number exactly as float() reads it: pandas 3's default parser is, pandas 2's needs asking
+    exact = {} if int(pd.__version__.split(".")[0]) >= 3 else {"float_precision": "round_trip"}
     try:
         with pd.read_csv(reader, header=None, usecols=columns, dtype=np.float64, skip_blank_lines=False,
-                         engine="c", float_precision="round_trip", encoding="utf-8", na_filter=False,
-                         chunksize=CHUNK_ROWS) as parts:
+                         engine="c", encoding="utf-8", na_filter=False, chunksize=CHUNK_ROWS, **exact) as parts:
             for part in parts:
                 numbers = part[columns].to_numpy()
                 if not np.isfinite(numbers).all():
