@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 
 from conftest import ROOT, fmu_path, scenario_error
-from orchestrator.study import evaluate
+from orchestrator.study import seeds
 from orchestrator.study import load as loader
 from orchestrator.study.execute import Executor, Options
 from orchestrator.study.run import run as run_study
@@ -84,7 +84,7 @@ def test_process_pool_gives_the_in_process_results():
         assert a.metrics == b.metrics and a.per_seed == b.per_seed
         pd.testing.assert_frame_equal(a.first_record, b.first_record, check_exact=True)
     pd.testing.assert_frame_equal(serial.sweeps[0].points, pooled.sweeps[0].points, check_exact=True)
-    assert set(evaluate.PLOT_VARIABLES["ClippedOptimal"]) <= set(serial.systems[1].first_record.columns)
+    assert set(seeds.PLOT_VARIABLES["ClippedOptimal"]) <= set(serial.systems[1].first_record.columns)
 
 
 # ------------------------------------------------------------ sweeps and claims

@@ -15,15 +15,17 @@ __all__ = ["integer_alias", "aliased_enumeration"]
 
 def integer_alias(md, var):
     """The Integer variable aliasing the Enumeration variable `var`, or None."""
-    if var.type != "Enumeration":
-        return None
-    return next((v for v in md.modelVariables if v.type == "Integer" and v.valueReference == var.valueReference
-                 and v.causality == var.causality), None)
+    return _partner(md, var, "Enumeration", "Integer")
 
 
 def aliased_enumeration(md, var):
     """The Enumeration variable the Integer variable `var` aliases, or None."""
-    if var.type != "Integer":
+    return _partner(md, var, "Integer", "Enumeration")
+
+
+def _partner(md, var, own: str, other: str):
+    """The variable of type `other` sharing `var`'s value reference and causality, if `var` is of type `own`."""
+    if var.type != own:
         return None
-    return next((v for v in md.modelVariables if v.type == "Enumeration" and v.valueReference == var.valueReference
+    return next((v for v in md.modelVariables if v.type == other and v.valueReference == var.valueReference
                  and v.causality == var.causality), None)

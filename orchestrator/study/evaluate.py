@@ -35,10 +35,11 @@ from orchestrator.errors import ConfigError, SimulationError
 from orchestrator.fmi.variables import enum_name
 from orchestrator.study.fmus import controller_connections
 from orchestrator.study.results import SystemResult
-from orchestrator.study.seeds import PLOT_VARIABLES, SeedResult, record_criteria, records, simulate_system
+from orchestrator.study.seeds import SeedResult, record_criteria, records, simulate_system
 from orchestrator.study.spec import CRITERIA, CRITERIA_OUTPUTS, WIRINGS, Scenario, SystemSpec
 
-__all__ = ["linear_model", "road_psd", "PLOT_VARIABLES", "combine_seeds", "exact_criteria", "evaluate", "design_and_evaluate", "Unusable", "KILO"]
+__all__ = ["linear_model", "road_psd", "combine_seeds", "exact_criteria", "evaluate", "design_and_evaluate", "Unusable",
+           "KILO"]
 
 
 #: Half-car FMU parameter -> ``half_car`` model argument.
