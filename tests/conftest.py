@@ -3,6 +3,8 @@ with a logger that records what the FMU says."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -44,6 +46,22 @@ def earlier_result(out: Path, files=("metrics.csv", "report.md")) -> dict[str, b
 def folder_bytes(folder: Path) -> dict[str, bytes]:
     """Every file of `folder` (not below it) by name, as bytes."""
     return {p.name: p.read_bytes() for p in sorted(Path(folder).iterdir()) if p.is_file()}
+
+
+def run_cli(*args, cwd=ROOT, env=None, timeout=300) -> subprocess.CompletedProcess:
+    """`python -m orchestrator ARGS` in a subprocess from `cwd` (env: the whole environment, or None
+    for this one), its output captured as text."""
+    return subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def one_error_line(done: subprocess.CompletedProcess, status: int = 2) -> str:
+    """The one line a refused or failed command printed, after checking its exit status."""
+    assert done.returncode == status, (done.returncode, done.stderr)
+    assert "Traceback" not in done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), done.stderr
+    return lines[0]
 
 
 def fmu_path(name: str) -> Path:

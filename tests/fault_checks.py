@@ -10,11 +10,10 @@ from __future__ import annotations
 
 import os
 import subprocess
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from conftest import ROOT, folder_bytes
+from conftest import ROOT, folder_bytes, one_error_line, run_cli
 
 __all__ = ["TALLY", "orchestrator", "in_process", "read", "one_error_line", "kept", "every_point_once"]
 
@@ -43,15 +42,14 @@ def read(stderr: str) -> str:
 
 
 def orchestrator(*args, cwd=ROOT, env=None, clean_env=False, timeout=300) -> subprocess.CompletedProcess:
-    """The command line in a subprocess, from `cwd`; `clean_env` gives it only PATH, HOME and
-    PYTHONPATH (= cwd), as a user's copy of the package would run, else this environment
-    plus `env`."""
+    """The command line in a subprocess (conftest.run_cli), its error output read; `clean_env`
+    gives it only PATH, HOME and PYTHONPATH (= cwd), as a user's copy of the package would
+    run, else this environment plus `env`."""
     if clean_env:
         env = {"PATH": "/usr/bin:/bin", "PYTHONPATH": str(cwd), "HOME": str(cwd), **(env or {})}
     else:
         env = {**os.environ, "PYTHONPATH": str(ROOT), **(env or {})}
-    done = subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=timeout)
+    done = run_cli(*args, cwd=cwd, env=env, timeout=timeout)
     read(done.stderr)
     return done
 
@@ -63,15 +61,6 @@ def in_process(capsys, *args) -> subprocess.CompletedProcess:
     status = cli.main([str(a) for a in args])
     captured = capsys.readouterr()
     return subprocess.CompletedProcess(args, status, captured.out, read(captured.err))
-
-
-def one_error_line(done: subprocess.CompletedProcess, status: int = 2) -> str:
-    """The one line a refused or failed command printed, after checking its exit status."""
-    assert done.returncode == status, (done.returncode, done.stderr)
-    assert "Traceback" not in done.stderr
-    lines = done.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), done.stderr
-    return lines[0]
 
 
 def kept(folder: Path, before: dict[str, bytes]) -> bool:

@@ -4,13 +4,11 @@ the exact frequency-domain values."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
 
 import pandas as pd
 import pytest
 
-from conftest import ROOT, earlier_result, fmu_path, folder_bytes
+from conftest import ROOT, earlier_result, fmu_path, folder_bytes, one_error_line, run_cli
 
 MINIMAL = ROOT / "tests" / "scenarios" / "minimal.toml"
 COLUMNS = ["system", "ACC", "ACC_lo", "ACC_hi", "DTL", "DTL_lo", "DTL_hi", "SWS", "SWS_lo", "SWS_hi",
@@ -23,16 +21,7 @@ def fmus_built():
 
 
 def orchestrator(*args, cwd=ROOT):
-    return subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)], cwd=cwd,
-                          capture_output=True, text=True, timeout=120)
-
-
-def one_error_line(proc, status):
-    assert proc.returncode == status, proc.stderr
-    assert "Traceback" not in proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr
-    return lines[0]
+    return run_cli(*args, cwd=cwd, timeout=120)
 
 
 @pytest.fixture(scope="module")

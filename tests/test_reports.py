@@ -4,14 +4,12 @@ non-empty, and `fig92` refuses a folder that holds no results."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from conftest import ROOT, fmu_path
+from conftest import ROOT, fmu_path, run_cli
 
 TINY = """
 title = "test: one of each damper plot, short records"
@@ -81,8 +79,7 @@ def fmus_built():
 
 
 def orchestrator(*args):
-    return subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)], cwd=ROOT,
-                          capture_output=True, text=True, timeout=120)
+    return run_cli(*args, timeout=120)
 
 
 @pytest.fixture(scope="module")
