@@ -87,7 +87,7 @@ VARIABILITIES = {"constant", "fixed", "tunable", "discrete", "continuous"}
 VARIABLE_KEYS = {"name", "vr", "type", "causality", "variability", "start", "unit", "min", "max",
                  "description", "depends", "limit"}
 MODEL_KEYS = {"name", "description", "states", "discrete", "event_indicators", "can_interpolate_inputs",
-              "max_output_derivative_order", "sources", "experiment"}
+              "max_output_derivative_order", "sources", "experiment", "may_rest"}
 C_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 # Value references of the generated state and derivative variables (state k: STATE_VR + k);
 # a declared variable's vr stays below STATE_VR.
@@ -138,6 +138,7 @@ class Model:
     description: str
     folder: Path
     states: list[str]
+    may_rest: list[str]              # the last states, which the states_rest hook may say rest
     discrete: list[str]
     event_indicators: list[str]
     can_interpolate_inputs: bool
@@ -185,6 +186,7 @@ def load_model(folder: Path) -> Model:
         description=head.get("description", ""),
         folder=folder,
         states=list(head.get("states", [])),
+        may_rest=list(head.get("may_rest", [])),
         discrete=list(head.get("discrete", [])),
         event_indicators=list(head.get("event_indicators", [])),
         can_interpolate_inputs=bool(head.get("can_interpolate_inputs", False)),
@@ -196,6 +198,8 @@ def load_model(folder: Path) -> Model:
     for name in model.states + model.discrete + model.event_indicators:
         _require(isinstance(name, str) and bool(C_NAME.match(name)), where,
                  f"model.states/discrete/event_indicators: '{name}' must be a C identifier")
+    _require(not model.may_rest or model.states[len(model.states) - len(model.may_rest):] == model.may_rest, where,
+             f"model.may_rest = {model.may_rest} must be the last states of model.states, in their order")
     for tname, (t, declared_in) in types.items():
         _require(C_NAME.match(tname) is not None and tname not in BASIC_TYPES, declared_in,
                  f"types.{tname}: the name must be a C identifier other than a basic type")
@@ -455,7 +459,8 @@ def variables_header(model: Model) -> str:
         members = [f"{SLOT_PREFIX[basic]}_{v.c_name} = {v.slot}" for v in model.variables if v.basic_type == basic]
         out.append("enum { " + ", ".join(members + [f"FMU_N_{basic.upper()} = {len(members)}"]) + " };")
     out.append("enum { " + ", ".join([f"X_{s} = {k}" for k, s in enumerate(model.states)]
-                                    + [f"FMU_N_STATES = {len(model.states)}"]) + " };")
+                                    + [f"FMU_N_STATES = {len(model.states)}",
+                                       f"FMU_N_MOVING_STATES = {len(model.states) - len(model.may_rest)}"]) + " };")
     out.append("enum { " + ", ".join([f"D_{s} = {k}" for k, s in enumerate(model.discrete)]
                                     + [f"FMU_N_DISCRETE = {len(model.discrete)}"]) + " };")
     out.append("enum { " + ", ".join([f"Z_{s} = {k}" for k, s in enumerate(model.event_indicators)]
@@ -463,6 +468,7 @@ def variables_header(model: Model) -> str:
     for tname, t in model.types.items():
         out.append("enum { " + ", ".join(f"{tname}_{item['name']} = {item['value']}" for item in t["items"]) + " };")
     out += ["", "static const FmuVariable FMU_VARIABLES[] = {"]
+    masks = input_masks(model)
     for v in model.variables:
         start = v.start if v.basic_type != "String" else None
         if isinstance(start, bool):
@@ -470,7 +476,7 @@ def variables_header(model: Model) -> str:
         text = _c_string(v.start) if v.basic_type == "String" and v.start is not None else "NULL"
         out.append(f"    {{{_c_string(v.name)}, {v.vr}u, {C_TYPE[v.basic_type]}, {v.slot}, {C_CAUSALITY[v.causality]}, "
                    f"{C_VARIABILITY[v.variability]}, {_c_double(start)}, {text}, {int(v.min is not None)}, "
-                   f"{int(v.max is not None)}, {_c_double(v.min)}, {_c_double(v.max)}}},")
+                   f"{int(v.max is not None)}, {_c_double(v.min)}, {_c_double(v.max)}, {masks[v.name]:#x}u}},")
     out.append("};")
     index = [-1] * (max(v.vr for v in model.variables) + 1)
     for k, v in enumerate(model.variables):
@@ -501,11 +507,34 @@ def variables_header(model: Model) -> str:
     return "\n".join(out)
 
 
+def input_masks(model: Model) -> dict[str, int]:
+    """FmuVariable.inputs of each variable: an input's bit (the 64th shared by the 64th input on), an
+    output's the OR of the inputs it `depends` on, every bit for a local or calculated parameter the
+    model computes (they declare no dependencies), 0 for the rest."""
+    inputs = [v for v in model.variables if v.causality == "input"]
+    bit = {v.name: 1 << min(k, 63) for k, v in enumerate(inputs)}
+    masks = {}
+    for v in model.variables:
+        if v.causality == "input":
+            masks[v.name] = bit[v.name]
+        elif v.causality == "output":
+            masks[v.name] = sum({bit[d] for d in v.depends})
+        elif v.causality in ("local", "calculatedParameter") and not _is_generated(model, v):
+            masks[v.name] = (1 << 64) - 1
+        else:
+            masks[v.name] = 0
+    return masks
+
+
 def _is_result(model: Model, v: Variable) -> bool:
     """A Real the model computes (output, local, calculated parameter) other than a generated state or
     derivative variable."""
-    generated = v.derivative_of is not None or (v.name in model.states and v.vr >= STATE_VR)
-    return v.basic_type == "Real" and v.causality in ("output", "local", "calculatedParameter") and not generated
+    return v.basic_type == "Real" and v.causality in ("output", "local", "calculatedParameter") and not _is_generated(model, v)
+
+
+def _is_generated(model: Model, v: Variable) -> bool:
+    """A generated state or derivative variable (filled from the states when read)."""
+    return v.derivative_of is not None or (v.name in model.states and v.vr >= STATE_VR)
 
 
 def _is_continuous_input(v: Variable) -> bool:

@@ -37,6 +37,11 @@ static void derivatives(FmuInstance *m, double t, const double *x, double *dx) {
     dx[X_rear_actuator] = lag > 0.0 ? (fmu_input(m, R_rear_force_demand, t) - x[X_rear_actuator]) / lag : 0.0;
 }
 
+/* On the road's delayed track the delay states never move, nor without a lag the actuator states. */
+static int states_rest(const FmuInstance *m) {
+    return m->i[I_rear_input] != RearInput_pade && !(m->r[R_T_actuator] > 0.0);
+}
+
 static fmi2Status start(FmuInstance *m) {
     half_car_start_on_road(m);
     m->x[X_front_actuator] = m->r[R_front_force_demand];
@@ -61,4 +66,5 @@ static const FmuHooks model_hooks = {
     .start = start,
     .derivatives = derivatives,
     .outputs = outputs,
+    .states_rest = states_rest,
 };

@@ -24,6 +24,9 @@ static void derivatives(FmuInstance *m, double t, const double *x, double *dx) {
     dx[X_actuator] = lag > 0.0 ? (fmu_input(m, R_force_demand, t) - x[X_actuator]) / lag : 0.0;
 }
 
+/* Without a lag the actuator state never moves. */
+static int states_rest(const FmuInstance *m) { return !(m->r[R_T_actuator] > 0.0); }
+
 static fmi2Status start(FmuInstance *m) {
     quarter_car_start_on_road(m);
     m->x[X_actuator] = m->r[R_force_demand];
@@ -44,4 +47,5 @@ static const FmuHooks model_hooks = {
     .start = start,
     .derivatives = derivatives,
     .outputs = outputs,
+    .states_rest = states_rest,
 };

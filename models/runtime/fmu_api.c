@@ -92,39 +92,57 @@ fmi2Status fmi2Reset(fmi2Component c) {
 }
 
 /* The typed getters and setters, written once: the caller's array holds the
-   C type of `type` (fmu_copy_out, fmu_copy_in). */
-static fmi2Status fmu_get_values(fmi2Component c, const char *call, FmuType type, const fmi2ValueReference vr[],
-                                 size_t n, void *values) {
+   C type of `type` (fmu_copy_out, fmu_copy_in). Inlined into each typed entry
+   point, so the type is a constant there and its switches fold. */
+static FMU_INLINE fmi2Status fmu_get_values(fmi2Component c, const char *call, FmuType type,
+                                            const fmi2ValueReference vr[], size_t n, void *values) {
     fmi2Status status = fmi2OK;
+    int running;
     INSTANCE(c);
     REQUIRE(call, LEGAL_GET);
     REQUIRE_ARG(n == 0 || (vr && values), call, "vr and value");
-    if (type != FMU_STRING) status = fmu_before_get(m, call); /* a String is never computed */
-    if (status > fmi2Warning) return status;
+    if (type != FMU_STRING && m->state == FMU_INITIALIZATION_MODE) { /* a String is never computed */
+        status = fmu_before_get(m, call);
+        if (status > fmi2Warning) return status;
+    }
+    running = (m->state & FMU_RUNNING) != 0;
     for (size_t k = 0; k < n; k++) {
         const FmuVariable *v = fmu_variable(m, vr[k], type, call);
         if (!v) return fmi2Error;
+        if (running && fmu_outdated(m, v)) {
+            status = fmu_worst(status, fmu_update_outputs(m, call));
+            if (status > fmi2Warning) return status;
+        }
         if (m->states_unexposed && fmu_is_state_variable(m->model, v) && m->prepared && m->state != FMU_ERROR) {
             status = fmu_worst(status, fmu_expose_states(m, call));
             if (status > fmi2Warning) return status;
         }
         fmu_copy_out(m, v, values, k);
+        /* a computed Real that is NaN or infinite is refused here, where it would be handed out */
+        if (type == FMU_REAL && !isfinite(((fmi2Real *)values)[k]) && (running || m->state == FMU_INITIALIZATION_MODE))
+            if (fmu_is_result(m->model, v)) return fmu_refuse_nonfinite(m, v, call);
     }
     return status;
 }
 
-static fmi2Status fmu_set_values(fmi2Component c, const char *call, FmuType type, const fmi2ValueReference vr[],
-                                 size_t n, const void *values) {
+static FMU_INLINE fmi2Status fmu_set_values(fmi2Component c, const char *call, FmuType type,
+                                            const fmi2ValueReference vr[], size_t n, const void *values) {
+    int changed = 0;
     INSTANCE(c);
     REQUIRE(call, LEGAL_SET);
     REQUIRE_ARG(n == 0 || (vr && values), call, "vr and value");
-    int changed = 0;
     for (size_t k = 0; k < n; k++) {
         const FmuVariable *v = fmu_variable(m, vr[k], type, call);
         if (!v || !fmu_settable(m, v, call)) return fmi2Error;
         if (fmu_same_value(m, v, values, k)) continue; /* the outputs computed from it still hold */
         if (!fmu_copy_in(m, v, values, k, call)) return fmi2Error;
-        changed = 1;
+        /* once running, an input outdates only the outputs that depend on it (and the derivatives) */
+        if (v->causality == FMU_INPUT && (m->state & FMU_RUNNING)) {
+            m->inputs_changed |= v->inputs;
+            m->states_unexposed = 1;
+        } else {
+            changed = 1; /* a parameter, or an input before the start values are computed from it */
+        }
     }
     if (changed) m->outputs_stale = 1;
     return fmi2OK;

@@ -30,10 +30,17 @@ static int fmu_is_state_variable(const FmuModel *md, const FmuVariable *v) {
     return md->n_states && v->type == FMU_REAL && v->slot >= md->state_slots[0];
 }
 
-/* A computed Real (output, local, calculated parameter) that is NaN or
-   infinite is never handed out: the call that computed it fails instead.
-   The generated table lists their slots (model->results): one test per
-   result, the variable looked up only when one fails. */
+/* A computed Real: an output, local or calculated parameter, but not a state
+   or derivative variable (those are filled, and checked, by fmu_expose_states). */
+static int fmu_is_result(const FmuModel *md, const FmuVariable *v) {
+    return v->type == FMU_REAL && v->causality != FMU_PARAMETER && v->causality != FMU_INPUT &&
+           !fmu_is_state_variable(md, v);
+}
+
+/* A computed Real that is NaN or infinite is never handed out: fmi2GetReal
+   refuses the value it would return (fmu_get_values). This one looks for any,
+   so that a failed step or initialisation can name one: one test per result
+   (the generated model->results), the variable looked up only when one fails. */
 static const FmuVariable *fmu_nonfinite_result(const FmuInstance *m) {
     const FmuModel *md = m->model;
     int bad = 0;
@@ -41,11 +48,14 @@ static const FmuVariable *fmu_nonfinite_result(const FmuInstance *m) {
     if (!bad) return NULL;
     for (size_t j = 0; j < md->n_variables; j++) {
         const FmuVariable *v = &md->variables[j];
-        if (v->type == FMU_REAL && v->causality != FMU_PARAMETER && v->causality != FMU_INPUT &&
-            !fmu_is_state_variable(md, v) && !isfinite(m->r[v->slot]))
-            return v;
+        if (fmu_is_result(md, v) && !isfinite(m->r[v->slot])) return v;
     }
     return NULL;
+}
+
+static fmi2Status fmu_refuse_nonfinite(FmuInstance *m, const FmuVariable *v, const char *call) {
+    return fmu_fail(m, "%s: variable '%s' = %g at t = %.17g is not a finite number; "
+                       "check the parameters and inputs", call, v->name, m->r[v->slot], m->time);
 }
 
 /* Fill the state and derivative variables from the states and the
@@ -70,20 +80,25 @@ static fmi2Status fmu_expose_states(FmuInstance *m, const char *call) {
     return fmi2OK;
 }
 
+/* Whether reading v needs the outputs computed again: v is computed, and
+   time, states or parameters changed since they were, or an input v depends on. */
+static int fmu_outdated(const FmuInstance *m, const FmuVariable *v) {
+    return v->causality != FMU_PARAMETER && v->causality != FMU_INPUT &&
+           (m->outputs_stale || (v->inputs & m->inputs_changed) != 0);
+}
+
+/* Every output (and calculated variable) from the current time, states and
+   inputs, unless they are already; NaN and Inf are refused when read. */
 static fmi2Status fmu_update_outputs(FmuInstance *m, const char *call) {
     fmi2Status status = fmi2OK;
-    if (m->outputs_stale) m->states_unexposed = 1;
-    if (m->outputs_stale && model_hooks.outputs) {
-        const FmuVariable *v;
+    if (!m->outputs_stale && !m->inputs_changed) return fmi2OK;
+    m->states_unexposed = 1;
+    if (model_hooks.outputs) {
         status = model_hooks.outputs(m, m->time, m->x);
         if (status > fmi2Warning) return fmu_hook_failed(m, call, "outputs", status);
-        if ((v = fmu_nonfinite_result(m)) != NULL) {
-            m->outputs_stale = 1;
-            return fmu_fail(m, "%s: variable '%s' = %g at t = %.17g is not a finite number; "
-                               "check the parameters and inputs", call, v->name, m->r[v->slot], m->time);
-        }
     }
     m->outputs_stale = 0;
+    m->inputs_changed = 0;
     return status;
 }
 
@@ -103,11 +118,20 @@ static fmi2Status fmu_initial_values(FmuInstance *m, const char *call) {
         if (status > fmi2Warning) return fmu_hook_failed(m, call, "start", status);
     }
     m->outputs_stale = 1;
-    return fmu_worst(status, fmu_update_outputs(m, call));
+    status = fmu_worst(status, fmu_update_outputs(m, call));
+    if (status <= fmi2Warning) { /* once, here: a start that is not finite fails initialisation */
+        const FmuVariable *v = fmu_nonfinite_result(m);
+        if (v) {
+            m->outputs_stale = 1;
+            return fmu_refuse_nonfinite(m, v, call);
+        }
+    }
+    return status;
 }
 
 /* Outputs are computed on demand, so values read during initialisation and
-   at communication points reflect the inputs set just before. */
+   at communication points reflect the inputs set just before (fmi2GetReal
+   and the others ask fmu_outdated for each variable once running). */
 static fmi2Status fmu_before_get(FmuInstance *m, const char *call) {
     if (m->state == FMU_INITIALIZATION_MODE && m->outputs_stale) return fmu_initial_values(m, call);
     if (m->state & FMU_RUNNING) return fmu_update_outputs(m, call);

@@ -99,6 +99,7 @@ static void fmu_to_instantiated(FmuInstance *m) {
     m->stop_time = 0.0;
     m->stop_time_defined = 0;
     m->outputs_stale = 1;
+    m->inputs_changed = 0;
     m->states_unexposed = 1;
     m->state = FMU_INSTANTIATED;
 }

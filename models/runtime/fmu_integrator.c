@@ -5,25 +5,38 @@
  * stop a diverging response.
  */
 
-/* One RK4 step of the model's FMU_N_STATES states: the count a constant and
-   the stages on the stack, so the compiler unrolls the loops and inlines
-   the derivatives hook (model_hooks, same translation unit) into each stage. */
+/* One RK4 step of the model's first n states: n a constant and the stages on
+   the stack, so the compiler unrolls the loops and inlines the derivatives
+   hook (model_hooks, same translation unit) into each stage. The states from
+   n on rest (derivatives +0.0), which RK4 would turn into x + 0.0: done once
+   here, so they hold exactly what a step over all states gives. */
 enum { FMU_RK4_N = FMU_N_STATES > 0 ? FMU_N_STATES : 1 };
 
-#if defined(__GNUC__)
-__attribute__((flatten)) /* gcc keeps a derivatives hook called four times out of line otherwise */
-#endif
-static void fmu_rk4(FmuInstance *m, double t, double h) {
+static FMU_INLINE void fmu_rk4_first(FmuInstance *m, double t, double h, int n) {
     double k1[FMU_RK4_N], k2[FMU_RK4_N], k3[FMU_RK4_N], k4[FMU_RK4_N], xs[FMU_RK4_N];
     double *x = m->x;
+    for (int j = n; j < FMU_N_STATES; j++) xs[j] = x[j] += 0.0;
     model_hooks.derivatives(m, t, x, k1);
-    for (int j = 0; j < FMU_N_STATES; j++) xs[j] = x[j] + 0.5 * h * k1[j];
+    for (int j = 0; j < n; j++) xs[j] = x[j] + 0.5 * h * k1[j];
     model_hooks.derivatives(m, t + 0.5 * h, xs, k2);
-    for (int j = 0; j < FMU_N_STATES; j++) xs[j] = x[j] + 0.5 * h * k2[j];
+    for (int j = 0; j < n; j++) xs[j] = x[j] + 0.5 * h * k2[j];
     model_hooks.derivatives(m, t + 0.5 * h, xs, k3);
-    for (int j = 0; j < FMU_N_STATES; j++) xs[j] = x[j] + h * k3[j];
+    for (int j = 0; j < n; j++) xs[j] = x[j] + h * k3[j];
     model_hooks.derivatives(m, t + h, xs, k4);
-    for (int j = 0; j < FMU_N_STATES; j++) x[j] += h / 6.0 * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j]);
+    for (int j = 0; j < n; j++) x[j] += h / 6.0 * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j]);
+}
+
+#if defined(__GNUC__)
+#define FMU_FLATTEN __attribute__((flatten)) /* gcc keeps a derivatives hook called four times out of line otherwise */
+#else
+#define FMU_FLATTEN
+#endif
+
+static FMU_FLATTEN void fmu_rk4(FmuInstance *m, double t, double h) { fmu_rk4_first(m, t, h, FMU_N_STATES); }
+
+/* The step when the states_rest hook says the last ones rest. */
+static FMU_FLATTEN void fmu_rk4_moving(FmuInstance *m, double t, double h) {
+    fmu_rk4_first(m, t, h, FMU_N_MOVING_STATES);
 }
 
 static int fmu_states_finite(const FmuInstance *m) {
@@ -59,11 +72,12 @@ static fmi2Status fmu_check_limits(FmuInstance *m, const char *call) {
     for (size_t k = 0; k < md->n_limits; k++) {
         const FmuVariable *v = &md->variables[md->limits[k].variable];
         const FmuVariable *p = &md->variables[md->limits[k].parameter];
-        if (fabs(m->r[v->slot]) > m->r[p->slot])
-            return fmu_fail(m, "%s: '%s' = %.6g at t = %.9g s is beyond %s = %g: the response "
-                               "diverges (an unstable closed loop, or integrator_step too long for the parameters; "
-                               "raise %s if such a value is physical)",
-                            call, v->name, m->r[v->slot], m->time, p->name, m->r[p->slot], p->name);
+        if (fabs(m->r[v->slot]) <= m->r[p->slot]) continue;
+        if (!isfinite(m->r[v->slot])) return fmu_refuse_nonfinite(m, v, call);
+        return fmu_fail(m, "%s: '%s' = %.6g at t = %.9g s is beyond %s = %g: the response "
+                           "diverges (an unstable closed loop, or integrator_step too long for the parameters; "
+                           "raise %s if such a value is physical)",
+                        call, v->name, m->r[v->slot], m->time, p->name, m->r[p->slot], p->name);
     }
     return fmi2OK;
 }
@@ -81,6 +95,7 @@ static fmi2Status fmu_do_step(FmuInstance *m, double tc, double h) {
     const FmuModel *md = m->model;
     fmi2Status status = fmi2OK;
     size_t substeps = 1;
+    int resting;
     if (!(h > 0.0) || !isfinite(h))
         return fmu_fail(m, "fmi2DoStep: communicationStepSize = %g must be a positive finite number", h);
     if (!isfinite(tc) || !isfinite(tc + h))
@@ -104,6 +119,7 @@ static fmi2Status fmu_do_step(FmuInstance *m, double tc, double h) {
         substeps = n < 1.0 ? 1 : (size_t)n;
     }
     m->time = tc;
+    resting = model_hooks.states_rest && model_hooks.states_rest(m);
     for (size_t k = 0; k < substeps; k++) {
         double t = tc + h * (double)k / (double)substeps;
         double t_next = tc + h * (double)(k + 1) / (double)substeps;
@@ -111,12 +127,14 @@ static fmi2Status fmu_do_step(FmuInstance *m, double tc, double h) {
             status = fmu_worst(status, model_hooks.before_substep(m, t, m->x));
             if (status > fmi2Warning) return fmu_hook_failed(m, "fmi2DoStep", "before_substep", status);
         }
-        if (FMU_N_STATES) fmu_rk4(m, t, t_next - t);
+        if (FMU_N_MOVING_STATES < FMU_N_STATES && resting) fmu_rk4_moving(m, t, t_next - t);
+        else if (FMU_N_STATES) fmu_rk4(m, t, t_next - t);
     }
     if (!fmu_states_finite(m)) return fmu_nonfinite_states(m, tc, h);
     m->time = tc + h;
     fmu_clear_input_derivatives(m);
     m->outputs_stale = 1;
+    if (!md->n_limits) return status; /* nothing to check: the outputs are computed when read */
     status = fmu_worst(status, fmu_update_outputs(m, "fmi2DoStep"));
     if (status > fmi2Warning) return status;
     return fmu_worst(status, fmu_check_limits(m, "fmi2DoStep"));

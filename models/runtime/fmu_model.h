@@ -32,6 +32,10 @@ typedef struct {
     const char *start_string; /* String start value */
     int has_min, has_max;
     double min, max;
+    /* An input: its bit, set in FmuInstance.inputs_changed when its value changes. An output:
+       the bits of the inputs it depends on (its declared `depends`); a local or calculated
+       parameter: every bit. The outputs stay current for a variable none of whose bits changed. */
+    uint64_t inputs;
 } FmuVariable;
 
 /* A computed Real that a Real parameter bounds: after each communication step
@@ -92,6 +96,11 @@ typedef struct FmuHooks {
     void (*event_indicators)(FmuInstance *m, double t, const double *x, double *z);
     /* Optional: d^order/dt^order of the Real output in `slot` at the current time. */
     fmi2Status (*output_derivative)(FmuInstance *m, int slot, int order, double *value);
+    /* Optional, with `may_rest` in variables.toml: whether the states from
+       FMU_N_MOVING_STATES on rest for the current parameters (their derivatives
+       are +0.0 whatever the states and inputs), so that a step integrates the
+       others only. */
+    int (*states_rest)(const FmuInstance *m);
 } FmuHooks;
 
 typedef struct {
@@ -138,7 +147,8 @@ struct FmuInstance {
     double *work;             /* n_states: the derivatives fmu_expose_states fills the variables from */
     double *trial;            /* n_discrete + n_states: a trial discrete update (Model Exchange step events) */
 
-    int outputs_stale;        /* inputs or states changed since outputs were computed */
+    int outputs_stale;        /* time, states or parameters changed since outputs were computed */
+    uint64_t inputs_changed;  /* the bits (FmuVariable.inputs) of the inputs changed since then */
     int states_unexposed;     /* the state and derivative variables lag the outputs: filled when read */
     void *model_data;         /* what prepare built; not part of the FMU state */
     int prepared;

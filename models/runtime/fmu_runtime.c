@@ -14,6 +14,13 @@
 
 #include "fmu_model.h"
 
+/* A hot path the compiler must inline, so that its constant arguments fold. */
+#if defined(__GNUC__)
+#define FMU_INLINE inline __attribute__((always_inline))
+#else
+#define FMU_INLINE inline
+#endif
+
 #include "fmu_services.c"     /* log lines, failures, memory: the importer's callbacks */
 #include "fmu_variables.c"    /* lookup, start values, who may set what, bounds, a value in or out */
 #include "fmu_derived_data.c" /* what prepare builds, once per set of parameter values */

@@ -55,7 +55,7 @@ static void fmu_state_write(const FmuInstance *m, unsigned char *p, size_t size)
     hd.n_discrete = (uint32_t)md->n_discrete;
     hd.lifecycle = (uint32_t)m->state;
     hd.stop_time_defined = (uint32_t)m->stop_time_defined;
-    hd.outputs_stale = (uint32_t)m->outputs_stale;
+    hd.outputs_stale = (uint32_t)(m->outputs_stale || m->inputs_changed); /* the image keeps no input bits */
     hd.model_hash = fmu_model_hash(md);
     hd.total_size = size;
     hd.start_time = m->start_time;
@@ -221,6 +221,7 @@ static fmi2Status fmu_state_read(FmuInstance *m, const unsigned char *p, size_t 
     m->state = (FmuLifecycle)hd.lifecycle;
     m->stop_time_defined = (int)hd.stop_time_defined;
     m->outputs_stale = (int)hd.outputs_stale;
+    m->inputs_changed = 0;
     m->states_unexposed = 1; /* the image need not hold them filled: filled again when read */
     m->start_time = hd.start_time;
     m->time = hd.time;
