@@ -137,22 +137,28 @@ static void release(FmuInstance *m) {
     fmu_free(m, m->model_data);
 }
 
-/* h, dh/ds and d2h/ds2 at distance s of the wheel whose memo is given. */
-static fmi2Status wheel(FmuInstance *m, WheelMemo *memo, double s, double *h, double *dh, double *d2h) {
+/* h, dh/ds and d2h/ds2 at distance s of the wheel whose memo is given; the
+   other wheel's memo serves when it holds the same distance (wheelbase 0:
+   both wheels on one point of the road). */
+static fmi2Status wheel(FmuInstance *m, WheelMemo *memo, const WheelMemo *other, double s, double *h, double *dh,
+                        double *d2h) {
     char err[512];
     if (!memo) { /* asked for output derivatives before (or after a failed) initialisation */
         fmu_log(m, fmi2Error, "logStatusError", "at t = %.9g s: the road profile is not built", m->time);
         return fmi2Error;
     }
     if (!memo->valid || memcmp(&memo->s, &s, sizeof s) != 0) {
-        if (road_eval(((RoadData *)m->model_data)->profile, s, &memo->h, &memo->dh, &memo->d2h, err,
-                      sizeof err) != 0) {
+        if (other->valid && memcmp(&other->s, &s, sizeof s) == 0) {
+            *memo = *other;
+        } else if (road_eval(((RoadData *)m->model_data)->profile, s, &memo->h, &memo->dh, &memo->d2h, err,
+                             sizeof err) != 0) {
             memo->valid = 0;
             fmu_log(m, fmi2Error, "logStatusError", "at t = %.9g s: %s", m->time, err);
             return fmi2Error;
+        } else {
+            memo->s = s;
+            memo->valid = 1;
         }
-        memo->s = s;
-        memo->valid = 1;
     }
     if (h) *h = memo->h;
     if (dh) *dh = memo->dh;
@@ -172,10 +178,13 @@ static fmi2Status outputs(FmuInstance *m, double t, const double *x) {
         r[R_distance] = r[R_V] * t;
         return fmi2OK;
     }
-    if (wheel(m, data ? &data->front : NULL, r[R_wheelbase] + r[R_V] * t, &h, &dh, NULL) != fmi2OK) return fmi2Error;
+    if (wheel(m, data ? &data->front : NULL, data ? &data->rear : NULL, r[R_wheelbase] + r[R_V] * t, &h, &dh, NULL) !=
+        fmi2OK)
+        return fmi2Error;
     r[R_front_height] = h;
     r[R_front_velocity] = r[R_V] * dh;
-    if (wheel(m, data ? &data->rear : NULL, r[R_V] * t, &h, &dh, NULL) != fmi2OK) return fmi2Error;
+    if (wheel(m, data ? &data->rear : NULL, data ? &data->front : NULL, r[R_V] * t, &h, &dh, NULL) != fmi2OK)
+        return fmi2Error;
     r[R_rear_height] = h;
     r[R_rear_velocity] = r[R_V] * dh;
     r[R_distance] = r[R_V] * t;
@@ -197,7 +206,9 @@ static fmi2Status output_derivative(FmuInstance *m, int slot, int order, double 
         *value = 0.0;
         return fmi2OK;
     }
-    if (wheel(m, data ? (front ? &data->front : &data->rear) : NULL, s, NULL, &dh, &d2h) != fmi2OK) return fmi2Error;
+    if (wheel(m, data ? (front ? &data->front : &data->rear) : NULL, data ? (front ? &data->rear : &data->front) : NULL,
+              s, NULL, &dh, &d2h) != fmi2OK)
+        return fmi2Error;
     *value = (slot == R_front_height || slot == R_rear_height) ? r[R_V] * dh : r[R_V] * r[R_V] * d2h;
     return fmi2OK;
 }

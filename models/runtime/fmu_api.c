@@ -113,14 +113,14 @@ static FMU_INLINE fmi2Status fmu_get_values(fmi2Component c, const char *call, F
             status = fmu_worst(status, fmu_update_outputs(m, call));
             if (status > fmi2Warning) return status;
         }
-        if (m->states_unexposed && fmu_is_state_variable(m->model, v) && m->prepared && m->state != FMU_ERROR) {
+        if (m->states_unexposed && fmu_is_state_variable(fmu_the_model(), v) && m->prepared && m->state != FMU_ERROR) {
             status = fmu_worst(status, fmu_expose_states(m, call));
             if (status > fmi2Warning) return status;
         }
         fmu_copy_out(m, v, values, k);
         /* a computed Real that is NaN or infinite is refused here, where it would be handed out */
         if (type == FMU_REAL && !isfinite(((fmi2Real *)values)[k]) && (running || m->state == FMU_INITIALIZATION_MODE))
-            if (fmu_is_result(m->model, v)) return fmu_refuse_nonfinite(m, v, call);
+            if (fmu_is_result(fmu_the_model(), v)) return fmu_refuse_nonfinite(m, v, call);
     }
     return status;
 }

@@ -122,8 +122,6 @@ static void fmu_free_instance(FmuInstance *m) {
     m->cb.freeMemory(m);
 }
 
-static const FmuModel *fmu_the_model(void);
-
 static FmuInstance *fmu_instantiate(fmi2String name, fmi2Type type, fmi2String guid,
                                     const fmi2CallbackFunctions *cb, fmi2Boolean logging_on) {
     const FmuModel *md = fmu_the_model();

@@ -95,7 +95,7 @@ static fmi2Status fmu_do_step(FmuInstance *m, double tc, double h) {
     const FmuModel *md = m->model;
     fmi2Status status = fmi2OK;
     size_t substeps = 1;
-    int resting;
+    int cached, resting;
     if (!(h > 0.0) || !isfinite(h))
         return fmu_fail(m, "fmi2DoStep: communicationStepSize = %g must be a positive finite number", h);
     if (!isfinite(tc) || !isfinite(tc + h))
@@ -109,20 +109,31 @@ static fmi2Status fmu_do_step(FmuInstance *m, double tc, double h) {
                         tc + h, m->stop_time);
     if (md->n_states) {
         double step = m->r[md->integrator_step_slot];
-        double ratio = h / step, n;
         if (!(step > 0.0) || !isfinite(step))
             return fmu_fail(m, "fmi2DoStep: integrator_step = %g must be a positive finite number", step);
-        n = ceil(ratio - 1e-9 * ratio);
-        if (!(n <= FMU_MAX_SUBSTEPS))
-            return fmu_fail(m, "fmi2DoStep: communicationStepSize = %g needs %.3g internal steps of "
-                               "integrator_step = %g, more than %.0f", h, n, step, (double)FMU_MAX_SUBSTEPS);
-        substeps = n < 1.0 ? 1 : (size_t)n;
+        if (m->cached_substeps && h == m->cached_h && step == m->cached_step) {
+            substeps = m->cached_substeps;
+        } else {
+            double ratio = h / step, n = ceil(ratio - 1e-9 * ratio);
+            if (!(n <= FMU_MAX_SUBSTEPS))
+                return fmu_fail(m, "fmi2DoStep: communicationStepSize = %g needs %.3g internal steps of "
+                                   "integrator_step = %g, more than %.0f", h, n, step, (double)FMU_MAX_SUBSTEPS);
+            substeps = n < 1.0 ? 1 : (size_t)n;
+            m->cached_substeps = 0;
+            if (substeps <= FMU_CACHED_SUBSTEPS) {
+                for (size_t k = 0; k <= substeps; k++) m->offsets[k] = h * (double)k / (double)substeps;
+                m->cached_h = h;
+                m->cached_step = step;
+                m->cached_substeps = substeps;
+            }
+        }
     }
+    cached = m->cached_substeps != 0; /* for this h and step, or 0 */
     m->time = tc;
     resting = model_hooks.states_rest && model_hooks.states_rest(m);
     for (size_t k = 0; k < substeps; k++) {
-        double t = tc + h * (double)k / (double)substeps;
-        double t_next = tc + h * (double)(k + 1) / (double)substeps;
+        double t = tc + (cached ? m->offsets[k] : h * (double)k / (double)substeps);
+        double t_next = tc + (cached ? m->offsets[k + 1] : h * (double)(k + 1) / (double)substeps);
         if (model_hooks.before_substep) {
             status = fmu_worst(status, model_hooks.before_substep(m, t, m->x));
             if (status > fmi2Warning) return fmu_hook_failed(m, "fmi2DoStep", "before_substep", status);

@@ -64,6 +64,9 @@ typedef enum {
 
 typedef struct FmuInstance FmuInstance;
 
+/* A communication step of at most this many internal steps keeps their offsets from its start. */
+#define FMU_CACHED_SUBSTEPS 16
+
 /* The physics of one model, defined in its model.c as `static const FmuHooks
    model_hooks`. The runtime calls the hooks by that name, not through a
    pointer: the FMU is one translation unit with model.c before the runtime,
@@ -151,6 +154,12 @@ struct FmuInstance {
     uint64_t inputs_changed;  /* the bits (FmuVariable.inputs) of the inputs changed since then */
     int states_unexposed;     /* the state and derivative variables lag the outputs: filled when read */
     void *model_data;         /* what prepare built; not part of the FMU state */
+    /* The internal steps of the last communication step h (integrator step `step`) and
+       offsets[k] = h k / substeps: the same for every step of that size, so not divided
+       again (substeps 0: none yet). A cache, not part of the FMU state. */
+    double cached_h, cached_step;
+    size_t cached_substeps;
+    double offsets[FMU_CACHED_SUBSTEPS + 1];
     int prepared;
     uint64_t prepared_for;    /* hash of the parameter values prepare saw */
 };

@@ -21,6 +21,10 @@
 #define FMU_INLINE inline
 #endif
 
+/* The one model of this translation unit (fmu.c defines it before including the runtime): what
+   the hot paths read of it are constants there, where m->model would be loaded on every call. */
+static const FmuModel *fmu_the_model(void);
+
 #include "fmu_services.c"     /* log lines, failures, memory: the importer's callbacks */
 #include "fmu_variables.c"    /* lookup, start values, who may set what, bounds, a value in or out */
 #include "fmu_derived_data.c" /* what prepare builds, once per set of parameter values */

@@ -4,8 +4,9 @@
  * declared bounds, and the copy of one value in or out of an instance.
  */
 
-static const FmuVariable *fmu_variable(FmuInstance *m, fmi2ValueReference vr, FmuType type, const char *call) {
-    const FmuModel *md = m->model;
+static FMU_INLINE const FmuVariable *fmu_variable(FmuInstance *m, fmi2ValueReference vr, FmuType type,
+                                                  const char *call) {
+    const FmuModel *md = fmu_the_model();
     if (vr < md->n_vr && md->vr_index[vr] >= 0) {
         const FmuVariable *v = &md->variables[md->vr_index[vr]];
         if (v->type == type) return v;
@@ -34,7 +35,7 @@ static void fmu_apply_start_values(FmuInstance *m) {
    initialisation only when it is an input or a tunable parameter; in Model
    Exchange's Continuous-Time Mode only a continuous input (anything else
    changes at an event, in Event Mode). */
-static int fmu_settable(FmuInstance *m, const FmuVariable *v, const char *call) {
+static FMU_INLINE int fmu_settable(FmuInstance *m, const FmuVariable *v, const char *call) {
     int initialised = (m->state & FMU_RUNNING) != 0;
     if (m->state == FMU_CONTINUOUS_TIME_MODE && !(v->causality == FMU_INPUT && v->variability == FMU_CONTINUOUS)) {
         fmu_fail(m, "%s: variable '%s' can be set in Event Mode, not in Continuous-Time Mode", call, v->name);
@@ -96,7 +97,7 @@ static fmi2Status fmu_check_bounds(FmuInstance *m) {
 /* fmi2String, as the variable's type says.                            */
 
 /* values[k] = the variable's value. */
-static void fmu_copy_out(const FmuInstance *m, const FmuVariable *v, void *values, size_t k) {
+static FMU_INLINE void fmu_copy_out(const FmuInstance *m, const FmuVariable *v, void *values, size_t k) {
     switch (v->type) {
     case FMU_REAL: ((fmi2Real *)values)[k] = m->r[v->slot]; break;
     case FMU_INTEGER: ((fmi2Integer *)values)[k] = m->i[v->slot]; break;
@@ -109,7 +110,7 @@ static void fmu_copy_out(const FmuInstance *m, const FmuVariable *v, void *value
 
 /* Whether values[k] is what the variable holds, bit for bit (a String by
    its text), so setting it changes nothing. */
-static int fmu_same_value(const FmuInstance *m, const FmuVariable *v, const void *values, size_t k) {
+static FMU_INLINE int fmu_same_value(const FmuInstance *m, const FmuVariable *v, const void *values, size_t k) {
     switch (v->type) {
     case FMU_REAL: return memcmp(&m->r[v->slot], &((const fmi2Real *)values)[k], sizeof(fmi2Real)) == 0;
     case FMU_INTEGER: return m->i[v->slot] == ((const fmi2Integer *)values)[k];
@@ -124,7 +125,8 @@ static int fmu_same_value(const FmuInstance *m, const FmuVariable *v, const void
 
 /* The variable's value = values[k], after the checks its type needs; 0 when
    refused (the instance has then failed, with a log line). */
-static int fmu_copy_in(FmuInstance *m, const FmuVariable *v, const void *values, size_t k, const char *call) {
+static FMU_INLINE int fmu_copy_in(FmuInstance *m, const FmuVariable *v, const void *values, size_t k,
+                                   const char *call) {
     switch (v->type) {
     case FMU_REAL: {
         fmi2Real value = ((const fmi2Real *)values)[k];
@@ -132,13 +134,13 @@ static int fmu_copy_in(FmuInstance *m, const FmuVariable *v, const void *values,
             fmu_fail(m, "%s: input '%s' = %g is not a finite number", call, v->name, value);
             return 0;
         }
-        if (!fmu_tunable_ok(m, v, value, call)) return 0;
+        if (v->causality == FMU_PARAMETER && !fmu_tunable_ok(m, v, value, call)) return 0;
         m->r[v->slot] = value;
         return 1;
     }
     case FMU_INTEGER: {
         fmi2Integer value = ((const fmi2Integer *)values)[k];
-        if (!fmu_tunable_ok(m, v, value, call)) return 0;
+        if (v->causality == FMU_PARAMETER && !fmu_tunable_ok(m, v, value, call)) return 0;
         m->i[v->slot] = value;
         return 1;
     }
