@@ -99,12 +99,19 @@ static fmi2Status outputs(FmuInstance *m, double t, const double *x) {
     return fmi2OK;
 }
 
+/* The outputs of the states alone (the suspension deflections carry the limits). */
+static void state_outputs(FmuInstance *m, double t, const double *x) {
+    (void)t;
+    half_car_kinematics(m, x);
+}
+
 static const FmuHooks model_hooks = {
     .prepare = half_car_prepare,
     .release = half_car_release,
     .start = start,
     .derivatives = derivatives,
     .outputs = outputs,
+    .state_outputs = state_outputs,
     .before_substep = before_substep,
     .next_event_time = next_event_time,
 };

@@ -33,13 +33,20 @@ static fmi2Status start(FmuInstance *m) {
     return fmi2OK;
 }
 
+/* The outputs of the states alone and the bounded body_road_displacement. */
+static void state_outputs(FmuInstance *m, double t, const double *x) {
+    (void)t;
+    quarter_car_kinematics(m, x);
+    m->r[R_body_road_displacement] = x[X_z2] - m->r[R_road_height];
+}
+
 static fmi2Status outputs(FmuInstance *m, double t, const double *x) {
     double dx[FMU_N_STATES];
     double tyre = quarter_car_tyre_force(m, t, x);
     quarter_car_motion(m, x, tyre, suspension_force(m, t, x), dx);
     quarter_car_outputs(m, x, dx, tyre);
+    state_outputs(m, t, x);
     m->r[R_actuator_force] = actuator_force(m, t, x);
-    m->r[R_body_road_displacement] = x[X_z2] - m->r[R_road_height];
     return fmi2OK;
 }
 
@@ -47,5 +54,6 @@ static const FmuHooks model_hooks = {
     .start = start,
     .derivatives = derivatives,
     .outputs = outputs,
+    .state_outputs = state_outputs,
     .states_rest = states_rest,
 };

@@ -78,10 +78,17 @@ static fmi2Status outputs(FmuInstance *m, double t, const double *x) {
     return fmi2OK;
 }
 
+/* The outputs of the states alone (the suspension deflection carries the limit). */
+static void state_outputs(FmuInstance *m, double t, const double *x) {
+    (void)t;
+    quarter_car_kinematics(m, x);
+}
+
 static const FmuHooks model_hooks = {
     .start = start,
     .derivatives = derivatives,
     .outputs = outputs,
+    .state_outputs = state_outputs,
     .before_substep = before_substep,
     .next_event_time = next_event_time,
 };

@@ -144,8 +144,9 @@ HALF_CAR_API void half_car_motion(const FmuInstance *m, const double *x, const H
     dx[X_z4_dot] = s2 * front + s3 * rear;
 }
 
-/* The kinematic outputs every half car has. */
-HALF_CAR_API void half_car_outputs(FmuInstance *m, const double *x, const double *dx, const HalfCarRoad *road) {
+/* The outputs every half car has that follow from the states alone (what a
+   model's state_outputs hook writes). */
+HALF_CAR_API void half_car_kinematics(FmuInstance *m, const double *x) {
     double *r = m->r;
     double l = r[R_a] + r[R_b];
     r[R_front_wheel_displacement] = x[X_z1];
@@ -156,18 +157,25 @@ HALF_CAR_API void half_car_outputs(FmuInstance *m, const double *x, const double
     r[R_front_body_velocity] = x[X_z2_dot];
     r[R_rear_wheel_velocity] = x[X_z3_dot];
     r[R_rear_body_velocity] = x[X_z4_dot];
-    r[R_front_wheel_acceleration] = dx[X_z1_dot];
-    r[R_front_body_acceleration] = dx[X_z2_dot];
-    r[R_rear_wheel_acceleration] = dx[X_z3_dot];
-    r[R_rear_body_acceleration] = dx[X_z4_dot];
     r[R_front_suspension_deflection] = half_car_front_deflection(x);
     r[R_rear_suspension_deflection] = half_car_rear_deflection(x);
     r[R_front_suspension_velocity] = half_car_front_deflection_rate(x);
     r[R_rear_suspension_velocity] = half_car_rear_deflection_rate(x);
-    r[R_front_tyre_load] = half_car_front_tyre(m, x, road);
-    r[R_rear_tyre_load] = half_car_rear_tyre(m, x, road);
     r[R_bounce] = (r[R_b] * x[X_z2] + r[R_a] * x[X_z4]) / l;
     r[R_pitch] = (x[X_z4] - x[X_z2]) / l;
+}
+
+/* The kinematic outputs every half car has. */
+HALF_CAR_API void half_car_outputs(FmuInstance *m, const double *x, const double *dx, const HalfCarRoad *road) {
+    double *r = m->r;
+    double l = r[R_a] + r[R_b];
+    half_car_kinematics(m, x);
+    r[R_front_wheel_acceleration] = dx[X_z1_dot];
+    r[R_front_body_acceleration] = dx[X_z2_dot];
+    r[R_rear_wheel_acceleration] = dx[X_z3_dot];
+    r[R_rear_body_acceleration] = dx[X_z4_dot];
+    r[R_front_tyre_load] = half_car_front_tyre(m, x, road);
+    r[R_rear_tyre_load] = half_car_rear_tyre(m, x, road);
     r[R_pitch_acceleration] = (dx[X_z4_dot] - dx[X_z2_dot]) / l;
     r[R_rear_input_height] = road->rear_height;
     r[R_rear_input_velocity] = road->rear_velocity;

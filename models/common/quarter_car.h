@@ -23,17 +23,24 @@ static void quarter_car_motion(const FmuInstance *m, const double *x, double tyr
     dx[X_z2_dot] = suspension / m->r[R_Mb];
 }
 
-/* The kinematic outputs every quarter car has. */
-static void quarter_car_outputs(FmuInstance *m, const double *x, const double *dx, double tyre) {
+/* The outputs every quarter car has that follow from the states alone (what
+   a model's state_outputs hook writes). */
+static void quarter_car_kinematics(FmuInstance *m, const double *x) {
     double *r = m->r;
     r[R_wheel_displacement] = x[X_z1];
     r[R_body_displacement] = x[X_z2];
     r[R_wheel_velocity] = x[X_z1_dot];
     r[R_body_velocity] = x[X_z2_dot];
-    r[R_wheel_acceleration] = dx[X_z1_dot];
-    r[R_body_acceleration] = dx[X_z2_dot];
     r[R_suspension_deflection] = x[X_z1] - x[X_z2];
     r[R_suspension_velocity] = x[X_z1_dot] - x[X_z2_dot];
+}
+
+/* The kinematic outputs every quarter car has. */
+static void quarter_car_outputs(FmuInstance *m, const double *x, const double *dx, double tyre) {
+    double *r = m->r;
+    quarter_car_kinematics(m, x);
+    r[R_wheel_acceleration] = dx[X_z1_dot];
+    r[R_body_acceleration] = dx[X_z2_dot];
     r[R_tyre_load] = tyre;
 }
 

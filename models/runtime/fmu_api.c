@@ -110,8 +110,12 @@ static FMU_INLINE fmi2Status fmu_get_values(fmi2Component c, const char *call, F
         const FmuVariable *v = fmu_variable(m, vr[k], type, call);
         if (!v) return fmi2Error;
         if (running && fmu_outdated(m, v)) {
-            status = fmu_worst(status, fmu_update_outputs(m, call));
-            if (status > fmi2Warning) return status;
+            if (fmu_state_output(v)) {
+                fmu_update_state_outputs(m);
+            } else {
+                status = fmu_worst(status, fmu_update_outputs(m, call));
+                if (status > fmi2Warning) return status;
+            }
         }
         if (m->states_unexposed && fmu_is_state_variable(fmu_the_model(), v) && m->prepared && m->state != FMU_ERROR) {
             status = fmu_worst(status, fmu_expose_states(m, call));

@@ -5,16 +5,15 @@
  * stop a diverging response.
  */
 
-/* One RK4 step of the model's first n states: n a constant and the stages on
+/* One RK4 step of the first n of the states x: n a constant and the stages on
    the stack, so the compiler unrolls the loops and inlines the derivatives
    hook (model_hooks, same translation unit) into each stage. The states from
    n on rest (derivatives +0.0), which RK4 would turn into x + 0.0: done once
    here, so they hold exactly what a step over all states gives. */
 enum { FMU_RK4_N = FMU_N_STATES > 0 ? FMU_N_STATES : 1 };
 
-static FMU_INLINE void fmu_rk4_first(FmuInstance *m, double t, double h, int n) {
+static FMU_INLINE void fmu_rk4(FmuInstance *m, double *x, double t, double h, int n) {
     double k1[FMU_RK4_N], k2[FMU_RK4_N], k3[FMU_RK4_N], k4[FMU_RK4_N], xs[FMU_RK4_N];
-    double *x = m->x;
     for (int j = n; j < FMU_N_STATES; j++) xs[j] = x[j] += 0.0;
     model_hooks.derivatives(m, t, x, k1);
     for (int j = 0; j < n; j++) xs[j] = x[j] + 0.5 * h * k1[j];
@@ -24,19 +23,6 @@ static FMU_INLINE void fmu_rk4_first(FmuInstance *m, double t, double h, int n) 
     for (int j = 0; j < n; j++) xs[j] = x[j] + h * k3[j];
     model_hooks.derivatives(m, t + h, xs, k4);
     for (int j = 0; j < n; j++) x[j] += h / 6.0 * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j]);
-}
-
-#if defined(__GNUC__)
-#define FMU_FLATTEN __attribute__((flatten)) /* gcc keeps a derivatives hook called four times out of line otherwise */
-#else
-#define FMU_FLATTEN
-#endif
-
-static FMU_FLATTEN void fmu_rk4(FmuInstance *m, double t, double h) { fmu_rk4_first(m, t, h, FMU_N_STATES); }
-
-/* The step when the states_rest hook says the last ones rest. */
-static FMU_FLATTEN void fmu_rk4_moving(FmuInstance *m, double t, double h) {
-    fmu_rk4_first(m, t, h, FMU_N_MOVING_STATES);
 }
 
 static int fmu_states_finite(const FmuInstance *m) {
@@ -91,11 +77,18 @@ static int fmu_same_time(double a, double b) {
    step size is a mistake, and its count would overflow. */
 #define FMU_MAX_SUBSTEPS 1000000000.0
 
+/* Flattened: the stages inline into the loop over the internal steps, which
+   works on a local copy of the states (the compiler can keep it in registers
+   from one internal step to the next), written back once. */
+#if defined(__GNUC__)
+__attribute__((flatten))
+#endif
 static fmi2Status fmu_do_step(FmuInstance *m, double tc, double h) {
     const FmuModel *md = m->model;
     fmi2Status status = fmi2OK;
     size_t substeps = 1;
     int cached, resting;
+    double x[FMU_RK4_N];
     if (!(h > 0.0) || !isfinite(h))
         return fmu_fail(m, "fmi2DoStep: communicationStepSize = %g must be a positive finite number", h);
     if (!isfinite(tc) || !isfinite(tc + h))
@@ -131,22 +124,32 @@ static fmi2Status fmu_do_step(FmuInstance *m, double tc, double h) {
     cached = m->cached_substeps != 0; /* for this h and step, or 0 */
     m->time = tc;
     resting = model_hooks.states_rest && model_hooks.states_rest(m);
+    if (FMU_N_STATES) memcpy(x, m->x, FMU_N_STATES * sizeof(double));
     for (size_t k = 0; k < substeps; k++) {
         double t = tc + (cached ? m->offsets[k] : h * (double)k / (double)substeps);
         double t_next = tc + (cached ? m->offsets[k + 1] : h * (double)(k + 1) / (double)substeps);
         if (model_hooks.before_substep) {
-            status = fmu_worst(status, model_hooks.before_substep(m, t, m->x));
-            if (status > fmi2Warning) return fmu_hook_failed(m, "fmi2DoStep", "before_substep", status);
+            status = fmu_worst(status, model_hooks.before_substep(m, t, x));
+            if (status > fmi2Warning) {
+                if (FMU_N_STATES) memcpy(m->x, x, FMU_N_STATES * sizeof(double));
+                return fmu_hook_failed(m, "fmi2DoStep", "before_substep", status);
+            }
         }
-        if (FMU_N_MOVING_STATES < FMU_N_STATES && resting) fmu_rk4_moving(m, t, t_next - t);
-        else if (FMU_N_STATES) fmu_rk4(m, t, t_next - t);
+        if (FMU_N_MOVING_STATES < FMU_N_STATES && resting) fmu_rk4(m, x, t, t_next - t, FMU_N_MOVING_STATES);
+        else if (FMU_N_STATES) fmu_rk4(m, x, t, t_next - t, FMU_N_STATES);
     }
+    if (FMU_N_STATES) memcpy(m->x, x, FMU_N_STATES * sizeof(double));
     if (!fmu_states_finite(m)) return fmu_nonfinite_states(m, tc, h);
     m->time = tc + h;
     fmu_clear_input_derivatives(m);
     m->outputs_stale = 1;
+    m->states_unexposed = 1;
     if (!md->n_limits) return status; /* nothing to check: the outputs are computed when read */
-    status = fmu_worst(status, fmu_update_outputs(m, "fmi2DoStep"));
-    if (status > fmi2Warning) return status;
+    if (model_hooks.state_outputs) { /* the bounded outputs without the others */
+        fmu_update_state_outputs(m);
+    } else {
+        status = fmu_worst(status, fmu_update_outputs(m, "fmi2DoStep"));
+        if (status > fmi2Warning) return status;
+    }
     return fmu_worst(status, fmu_check_limits(m, "fmi2DoStep"));
 }

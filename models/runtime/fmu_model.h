@@ -64,6 +64,9 @@ typedef enum {
 
 typedef struct FmuInstance FmuInstance;
 
+/* FmuInstance.outputs_stale when only the state_outputs hook's outputs are current. */
+#define FMU_STATE_OUTPUTS_ONLY 2
+
 /* A communication step of at most this many internal steps keeps their offsets from its start. */
 #define FMU_CACHED_SUBSTEPS 16
 
@@ -83,6 +86,11 @@ typedef struct FmuHooks {
     void (*derivatives)(FmuInstance *m, double t, const double *x, double *dx);
     /* Write every output (and calculated variable) at time t from states x. */
     fmi2Status (*outputs)(FmuInstance *m, double t, const double *x);
+    /* Optional: write, as outputs does, every output that depends on no input
+       (an empty `depends`) and every one that carries a `limit`, and nothing
+       else. A step then computes only these for its limit check, and reading
+       one of the first kind needs nothing more until time or states change. */
+    void (*state_outputs)(FmuInstance *m, double t, const double *x);
     /* Optional: discrete updates at the start of each internal step, at time t
        (valve logic that reacts to the inputs set at the communication point).
        Model Exchange runs it at each event (fmi2NewDiscreteStates), and on a
@@ -150,7 +158,8 @@ struct FmuInstance {
     double *work;             /* n_states: the derivatives fmu_expose_states fills the variables from */
     double *trial;            /* n_discrete + n_states: a trial discrete update (Model Exchange step events) */
 
-    int outputs_stale;        /* time, states or parameters changed since outputs were computed */
+    int outputs_stale;        /* time, states or parameters changed since outputs were computed
+                                 (FMU_STATE_OUTPUTS_ONLY: but for the state_outputs hook's) */
     uint64_t inputs_changed;  /* the bits (FmuVariable.inputs) of the inputs changed since then */
     int states_unexposed;     /* the state and derivative variables lag the outputs: filled when read */
     void *model_data;         /* what prepare built; not part of the FMU state */
