@@ -13,6 +13,13 @@ communication step the runtime fails the step when |value| exceeds that Real
 parameter (fmu_check_limits, models/runtime), so a diverging response stops
 inside the FMU, in every importer.
 
+`model.may_rest` names the last states, which the model's states_rest hook may
+say rest for the current parameters (their derivatives are then +0.0): a step
+integrates only the others (FMU_N_MOVING_STATES of them).
+
+Each variable's `depends` (an output's inputs) also tells the runtime which
+outputs setting an input outdates (FmuVariable.inputs): it must be complete.
+
 The continuous states (`model.states`) are exposed for Model Exchange without
 being declared twice: each state `s` becomes a local Real variable `s` (value
 reference STATE_VR + k) and its derivative a local `der(s)` (DERIVATIVE_VR + k)
@@ -529,7 +536,8 @@ def input_masks(model: Model) -> dict[str, int]:
 def _is_result(model: Model, v: Variable) -> bool:
     """A Real the model computes (output, local, calculated parameter) other than a generated state or
     derivative variable."""
-    return v.basic_type == "Real" and v.causality in ("output", "local", "calculatedParameter") and not _is_generated(model, v)
+    return (v.basic_type == "Real" and v.causality in ("output", "local", "calculatedParameter")
+            and not _is_generated(model, v))
 
 
 def _is_generated(model: Model, v: Variable) -> bool:

@@ -14,8 +14,8 @@ enum { FMU_RK4_N = FMU_N_STATES > 0 ? FMU_N_STATES : 1 };
 
 static FMU_INLINE void fmu_rk4(FmuInstance *m, double *x, double t, double h, int n) {
     double k1[FMU_RK4_N], k2[FMU_RK4_N], k3[FMU_RK4_N], k4[FMU_RK4_N], xs[FMU_RK4_N];
-    for (int j = n; j < FMU_N_STATES; j++) xs[j] = x[j] += 0.0;
     model_hooks.derivatives(m, t, x, k1);
+    for (int j = n; j < FMU_N_STATES; j++) xs[j] = x[j] += 0.0;
     for (int j = 0; j < n; j++) xs[j] = x[j] + 0.5 * h * k1[j];
     model_hooks.derivatives(m, t + 0.5 * h, xs, k2);
     for (int j = 0; j < n; j++) xs[j] = x[j] + 0.5 * h * k2[j];

@@ -55,7 +55,9 @@ static void fmu_state_write(const FmuInstance *m, unsigned char *p, size_t size)
     hd.n_discrete = (uint32_t)md->n_discrete;
     hd.lifecycle = (uint32_t)m->state;
     hd.stop_time_defined = (uint32_t)m->stop_time_defined;
-    hd.outputs_stale = (uint32_t)(m->outputs_stale || m->inputs_changed); /* the image keeps no input bits */
+    /* the image keeps no input bits; a computed Real that is not finite (refused when read) is computed
+       again after a restore, so the image may hold it */
+    hd.outputs_stale = (uint32_t)(m->outputs_stale || m->inputs_changed || fmu_nonfinite_result(m));
     hd.model_hash = fmu_model_hash(md);
     hd.total_size = size;
     hd.start_time = m->start_time;
@@ -103,7 +105,9 @@ static int32_t fmu_payload_int(const unsigned char *p, size_t index) {
    itself (a damaged or forged image may be well-formed): times finite, Real
    inputs and input derivatives finite, and once initialised, parameters and
    inputs within their bounds, the integrator step positive, states and
-   computed Reals finite. Checked on the image, before the instance is touched. */
+   computed Reals finite (a computed Real may not be when the image has the
+   outputs computed again before any is read). Checked on the image, before
+   the instance is touched. */
 static fmi2Status fmu_state_check_values(FmuInstance *m, const FmuStateHeader *hd, const unsigned char *q,
                                          const char *call) {
     const FmuModel *md = m->model;
@@ -130,7 +134,7 @@ static fmi2Status fmu_state_check_values(FmuInstance *m, const FmuStateHeader *h
             if (!isfinite(value) || (v->has_min && value < v->min) || (v->has_max && value > v->max))
                 return fmu_fail(m, "%s: the state holds variable '%s' = %.17g, outside its bounds or not finite",
                                 call, v->name, value);
-        } else if (v->type == FMU_REAL && !isfinite(value))
+        } else if (v->type == FMU_REAL && !isfinite(value) && !(hd->outputs_stale && fmu_is_result(md, v)))
             return fmu_fail(m, "%s: the state holds variable '%s' = %g, not a finite number", call, v->name, value);
     }
     if (initialised) {

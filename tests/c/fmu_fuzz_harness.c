@@ -37,7 +37,9 @@
  *    communication point, truncated/extended/foreign FMU states, wrong GUID,
  *    missing callbacks, empty name) are refused;
  *  - a parameter outside its bounds (or NaN/Inf) makes initialisation fail;
- *  - after a successful step no Real output is NaN or infinite;
+ *  - after a successful step no Real output is handed out NaN or infinite:
+ *    reading the outputs gives finite values, or fmi2Error with a log line
+ *    saying which one is not a finite number (the FMU refuses it when read);
  *  - a state restored into another instance continues bit-identically;
  *  - every byte the FMU allocated is freed once its instances and states are.
  */
@@ -1229,6 +1231,7 @@ static void check_no_nan_outputs(Inst *in, const char *after) {
     if (!n) return;
     for (int k = 0; k < n; k++) vr[k] = f->vars[idx[k]].vr;
     st = CALL(in, "fmi2GetReal", "outputs", 0, 0, n, f->GetReal(in->c, vr, (size_t)n, v));
+    if (st == fmi2Error && strstr(g_log.text, "is not a finite number")) return; /* refused where handed out */
     if (st > fmi2Warning) {
         violation("fmi2GetReal of the outputs after a successful %s returned %d", after, (int)st);
         return;
