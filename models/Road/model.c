@@ -137,29 +137,34 @@ static void release(FmuInstance *m) {
     fmu_free(m, m->model_data);
 }
 
-/* h, dh/ds and d2h/ds2 at distance s of the wheel whose memo is given; the
-   other wheel's memo serves when it holds the same distance (wheelbase 0:
-   both wheels on one point of the road). */
-static fmi2Status wheel(FmuInstance *m, WheelMemo *memo, const WheelMemo *other, double s, double *h, double *dh,
-                        double *d2h) {
+/* Fill the memo with the profile at distance s: the other wheel's memo serves
+   when it holds the same distance (wheelbase 0: both wheels on one point of
+   the road). Out of line, with its message buffer, so the memo's hits stay cheap. */
+static fmi2Status wheel_evaluate(FmuInstance *m, WheelMemo *memo, const WheelMemo *other, double s) {
     char err[512];
+    if (other->valid && memcmp(&other->s, &s, sizeof s) == 0) {
+        *memo = *other;
+    } else if (road_eval(((RoadData *)m->model_data)->profile, s, &memo->h, &memo->dh, &memo->d2h, err,
+                         sizeof err) != 0) {
+        memo->valid = 0;
+        fmu_log(m, fmi2Error, "logStatusError", "at t = %.9g s: %s", m->time, err);
+        return fmi2Error;
+    } else {
+        memo->s = s;
+        memo->valid = 1;
+    }
+    return fmi2OK;
+}
+
+/* h, dh/ds and d2h/ds2 at distance s of the wheel whose memo is given. */
+static inline fmi2Status wheel(FmuInstance *m, WheelMemo *memo, const WheelMemo *other, double s, double *h,
+                               double *dh, double *d2h) {
     if (!memo) { /* asked for output derivatives before (or after a failed) initialisation */
         fmu_log(m, fmi2Error, "logStatusError", "at t = %.9g s: the road profile is not built", m->time);
         return fmi2Error;
     }
-    if (!memo->valid || memcmp(&memo->s, &s, sizeof s) != 0) {
-        if (other->valid && memcmp(&other->s, &s, sizeof s) == 0) {
-            *memo = *other;
-        } else if (road_eval(((RoadData *)m->model_data)->profile, s, &memo->h, &memo->dh, &memo->d2h, err,
-                             sizeof err) != 0) {
-            memo->valid = 0;
-            fmu_log(m, fmi2Error, "logStatusError", "at t = %.9g s: %s", m->time, err);
-            return fmi2Error;
-        } else {
-            memo->s = s;
-            memo->valid = 1;
-        }
-    }
+    if ((!memo->valid || memcmp(&memo->s, &s, sizeof s) != 0) && wheel_evaluate(m, memo, other, s) != fmi2OK)
+        return fmi2Error;
     if (h) *h = memo->h;
     if (dh) *dh = memo->dh;
     if (d2h) *d2h = memo->d2h;

@@ -335,9 +335,9 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
         if (!v) return fmi2Error;
         if (v->causality != FMU_OUTPUT)
             return fmu_fail(m, "fmi2GetRealOutputDerivatives: '%s' is not an output", v->name);
-        if (order[k] < 1 || order[k] > m->model->max_output_derivative_order || !model_hooks.output_derivative)
+        if (order[k] < 1 || order[k] > fmu_the_model()->max_output_derivative_order || !model_hooks.output_derivative)
             return fmu_fail(m, "fmi2GetRealOutputDerivatives: order %d for '%s' is outside 1..%d", (int)order[k],
-                            v->name, m->model->max_output_derivative_order);
+                            v->name, fmu_the_model()->max_output_derivative_order);
         status = fmu_worst(status, model_hooks.output_derivative(m, v->slot, (int)order[k], &value[k]));
         if (status > fmi2Warning) return fmu_hook_failed(m, "fmi2GetRealOutputDerivatives", "output_derivative", status);
     }
