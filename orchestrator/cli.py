@@ -239,23 +239,27 @@ def _run(args) -> int:
         raise ConfigError(f"--jobs {args.jobs}: a number of worker processes >= 1 is required")
     scheduler = _scheduler(args.scheduler)
     from orchestrator.progress import SweepBar, step_bar
-    from orchestrator.report import folders
-    from orchestrator.study import document
-    from orchestrator.study.execute import Executor, Options
-    from orchestrator.study.load import load
-    from orchestrator.study.run import run
+    from orchestrator.study.execute import Executor, Options, return_freed_memory
+
+    return_freed_memory()  # this process holds every system's result, made from each seed's and freed
 
     out = args.out or Path("results") / args.scenario.stem
-    loaded = load(args.scenario, args.overrides)  # a mistake in it leaves earlier results alone
-    folders.prepare(out)  # an --out that cannot be replaced or written is refused before the run
     say = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     store = args.store or out.parent / ".sweeps" / out.name  # beside the results, which document.write replaces
     executor = Executor(Options(jobs=args.jobs, store=store, scheduler=scheduler, restart=args.restart,
                                 progress=None if args.quiet else SweepBar(), status=say,
                                 step_bar=None if args.quiet else step_bar))
-    # the workers, forked once this process has imported everything (so they import nothing),
-    # serve the simulations, the sweeps and then the drawing of the report's plots
+    # the workers serve the simulations, the sweeps and then the drawing of the report's plots;
+    # started before the imports below, they import only what the seeds need, meanwhile
     with executor:
+        executor.start(preload=("orchestrator.study.seeds",))
+        from orchestrator.report import folders
+        from orchestrator.study import document
+        from orchestrator.study.load import load
+        from orchestrator.study.run import run
+
+        loaded = load(args.scenario, args.overrides)  # a mistake in it leaves earlier results alone
+        folders.prepare(out)  # an --out that cannot be replaced or written is refused before the run
         result = run(loaded, executor)
         files = document.write(result, out, executor)
     if say:

@@ -13,7 +13,6 @@ it replaces only once complete (orchestrator.report.folders).
 
 from __future__ import annotations
 
-import io
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -32,7 +31,7 @@ from orchestrator.study.claims import curve_table
 from orchestrator.study.results import StudyResult
 from orchestrator.study.spec import CRITERIA, UNITS
 from orchestrator.study.execute import Executor
-from orchestrator.study.system_plots import system_figures
+from orchestrator.study.system_plots import draw, system_figures
 
 __all__ = ["write", "metrics_table"]
 
@@ -55,7 +54,7 @@ def _write_all(result: StudyResult, folder: Path, executor: Executor) -> list[st
     metrics = metrics_table(result)
     metrics.to_csv(folder / "metrics.csv", index=False, float_format="%.6g")
     figures = system_figures(result)
-    drawn = executor.map(_draw, [(plot, arguments) for _, plot, arguments in figures],
+    drawn = executor.map(draw, [(plot, arguments) for _, plot, arguments in figures],
                          [f"plot {name}" for name, _, _ in figures])
     for (name, _, _), png in zip(figures, drawn):
         (folder / name).write_bytes(png)  # here: a worker may not see this folder (Dask)
@@ -76,13 +75,6 @@ def _write_all(result: StudyResult, folder: Path, executor: Executor) -> list[st
         files += ["curves.csv", "acc_dtl.png"]
     (folder / "report.md").write_text(_markdown(result, files), encoding="utf-8")
     return ["report.md"] + files
-
-
-def _draw(plot, arguments: dict) -> bytes:
-    """One figure drawn (an executor task): its PNG file's bytes."""
-    png = io.BytesIO()
-    plot(**arguments, path=png)
-    return png.getvalue()
 
 
 def _acc_dtl_plot(result: StudyResult) -> bool:

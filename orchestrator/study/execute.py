@@ -39,6 +39,7 @@ not depend on where.
 
 from __future__ import annotations
 
+import importlib
 import os
 import shutil
 import signal
@@ -53,7 +54,7 @@ from typing import Callable, Protocol
 from orchestrator.errors import ConfigError, NoSolutionError, SimulationError
 from orchestrator.study.points import PointStore, digest, open_store
 
-__all__ = ["Options", "Progress", "Executor", "Task", "RETRIES", "remove_leftovers"]
+__all__ = ["Options", "Progress", "Executor", "Task", "RETRIES", "remove_leftovers", "return_freed_memory"]
 
 #: How many more times a point whose worker process died is run on a fresh pool.
 RETRIES = 2
@@ -130,6 +131,7 @@ class Executor:
         self._workers = None
         self._marks = None  # the folder where each worker notes the task it runs (see _dead_workers)
         self._depth = 0  # nested with blocks: the outermost closes the workers
+        self._preload: tuple[str, ...] = ()  # modules each local worker imports as it starts (see start)
         remove_leftovers()  # of runs killed before they could
 
     def __enter__(self) -> "Executor":
@@ -147,6 +149,17 @@ class Executor:
             self._workers.shutdown(wait=True, cancel_futures=True)
             self._workers = None
             shutil.rmtree(self._marks, ignore_errors=True)
+
+    def start(self, preload: tuple[str, ...] = ()) -> None:
+        """Start the local worker processes now (nothing to start in process or on Dask), each
+        importing the modules `preload` names as it starts. Forked before this process imports
+        what only it uses (the report's pandas, scipy and matplotlib), the workers do not carry
+        those in their memory, and they import while this process does."""
+        self._preload = tuple(preload)
+        if self.in_process or self.options.scheduler or self._workers is not None:
+            return
+        self._start_workers()
+        self._workers.submit(os.getpid)  # a pool forks its workers on its first task
 
     @property
     def in_process(self) -> bool:
@@ -276,7 +289,7 @@ class Executor:
 
         self._marks = tempfile.mkdtemp(prefix=f"cosim-{os.getpid()}-workers-")
         self._workers = ProcessPoolExecutor(max_workers=self.options.jobs, initializer=_worker_start,
-                                            initargs=(os.getpid(),))
+                                            initargs=(os.getpid(), self._preload))
 
     def _dead_workers(self) -> dict[str, str]:
         """Close the broken pool; the key of the task each worker that died was running, with how it died."""
@@ -311,8 +324,9 @@ def _died(cause: str, task: Task, raw: bool):
             "error_kind": "fault"}
 
 
-def _worker_start(parent: int) -> None:
-    """A pool worker's initializer: the worker dies with its parent, however the parent dies."""
+def _worker_start(parent: int, preload: tuple[str, ...] = ()) -> None:
+    """A pool worker's initializer: the worker dies with its parent, however the parent dies;
+    then it imports the modules `preload` names (Executor.start)."""
     if sys.platform.startswith("linux"):
         import ctypes
 
@@ -327,6 +341,31 @@ def _worker_start(parent: int) -> None:
         _die()
 
     threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+    return_freed_memory()
+    for name in preload:
+        importlib.import_module(name)
+
+
+#: Blocks of at least this many bytes get their own mapping (glibc's M_MMAP_THRESHOLD): a seed's
+#: recording (300 001 rows of 4-8 columns: 10-20 MB) and its frame. Lower, the page faults of
+#: every fresh mapping cost more system time (1 MiB: about 1 s more in a condB run).
+OWN_MAPPING = 4 << 20
+
+
+def return_freed_memory() -> None:
+    """Make large blocks go back to the system when freed (glibc only; elsewhere nothing).
+    By default glibc raises its threshold after the first large free, so the arrays of every
+    later seed come from the heap, which keeps its high-water mark: a worker's memory grew
+    by the temporaries of its largest seed and figure."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    M_MMAP_THRESHOLD = -3
+    try:
+        ctypes.CDLL(None).mallopt(M_MMAP_THRESHOLD, OWN_MAPPING)
+    except AttributeError:  # a C library without mallopt (musl)
+        pass
 
 
 def _die() -> None:

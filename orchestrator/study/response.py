@@ -13,8 +13,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-# figures are drawn on matplotlib.figure.Figure, never through pyplot, so a user's backend is left alone
-from matplotlib.figure import Figure
 import numpy as np
 import pandas as pd
 
@@ -106,6 +104,10 @@ def _display(signal: str) -> tuple[float, str]:
 
 def plot(results: list[ResponseResult], signals: tuple[str, ...], path, title: str = "") -> None:
     """One panel per signal, every system overlaid; the rear wheel's contact marked."""
+    # imported here: a worker that imports this module for its results need not load matplotlib;
+    # drawn on matplotlib.figure.Figure, never through pyplot, so a user's backend is left alone
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(8, 2.6 * len(signals)), constrained_layout=True)
     axes = fig.subplots(len(signals), 1, sharex=True)
     axes = np.atleast_1d(axes)

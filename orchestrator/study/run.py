@@ -48,13 +48,14 @@ def run(scenario: Scenario, executor: Executor | None = None) -> StudyResult:
 def _run_spectra(scenario: Scenario, executor: Executor) -> StudyResult:
     """Every system for every seed, the seeds combined; then the sweeps and the claims."""
     sim = scenario.simulation
+    seed_scenario = scenario.without_sweeps()
     tasks, labels = [], []
     for spec in scenario.systems:
         for k, seed in enumerate(sim.seeds):
             record = [out for end in spec.ends for out in criteria_outputs(end).values()]
             if k == 0:  # only the first seed's time histories are kept
                 record += (["road.front_height"] if scenario.timeseries else []) + plot_variables(spec)
-            tasks.append((spec, k, scenario, record, executor.options.step_bar if executor.in_process else None))
+            tasks.append((spec, k, seed_scenario, record, executor.options.step_bar if executor.in_process else None))
             labels.append(f"{spec.name}, seed {seed}")
     # each seed is analysed where it ran, in parallel; the seeds are combined here
     seeds = executor.map(simulate_seed, tasks, labels)

@@ -202,3 +202,8 @@ class Scenario:
     sweeps: list = field(default_factory=list)
     reference: str | None = None  # [report] reference: the system every PSD plot is overlaid with
     claims: list[Comparison] = field(default_factory=list)
+
+    def without_sweeps(self) -> "Scenario":
+        """The scenario as a worker's task carries it: unpickling a sweep's spec would make the
+        worker import the module of its kind, and so scipy and matplotlib."""
+        return dataclasses.replace(self, sweeps=[])

@@ -5,6 +5,9 @@ against velocity (Figs 5.2, 6.5), and a second of a switchable damper's switchin
 
 from __future__ import annotations
 
+import dataclasses
+import gc
+import io
 from pathlib import Path
 from typing import IO, Callable
 
@@ -16,7 +19,7 @@ from orchestrator.study.seeds import PLOT_VARIABLES, PLOTTED_MARGIN, plotted
 from orchestrator.study.results import StudyResult, SystemResult
 from orchestrator.study.spec import UNITS, Scenario
 
-__all__ = ["system_figures", "plot_psd", "SCATTER_POINTS"]
+__all__ = ["system_figures", "draw", "plot_psd", "SCATTER_POINTS"]
 
 SCATTER_POINTS = 20000  # most points a force-velocity scatter draws
 
@@ -26,8 +29,12 @@ def system_figures(result: StudyResult) -> list[tuple[str, Callable, dict]]:
     path): each is drawn on its own, so they can be drawn in parallel. The PSD plots first, then
     the dampers'."""
     reference = next((s for s in result.systems if s.spec.name == result.scenario.reference), None)
+    scenario = result.scenario.without_sweeps()
+    # a PSD plot draws spectra: the first seed's record and the batches need not travel to its worker
+    spectra = {id(s): dataclasses.replace(s, first_record=None, batch_ms=None) for s in result.systems}
     figures = [(f"psd_{s.spec.name}.png", plot_psd,
-                {"system": s, "scenario": result.scenario, "reference": None if s is reference else reference})
+                {"system": spectra[id(s)], "scenario": scenario,
+                 "reference": None if s is reference or reference is None else spectra[id(reference)]})
                for s in result.systems]
     for system in result.systems:
         controller = system.spec.controller
@@ -35,6 +42,14 @@ def system_figures(result: StudyResult) -> list[tuple[str, Callable, dict]]:
             prefix, plot = DAMPER_PLOTS[controller]
             figures.append((f"{prefix}_{system.spec.name}.png", plot, {"system": system}))
     return figures
+
+
+def draw(plot: Callable, arguments: dict) -> bytes:
+    """One figure of system_figures drawn (an executor task): its PNG file's bytes."""
+    png = io.BytesIO()
+    plot(**arguments, path=png)
+    gc.collect()  # a figure's artists refer to each other: its memory is freed now, not at the next collection
+    return png.getvalue()
 
 
 def plot_psd(system: SystemResult, scenario: Scenario, path: Path | IO[bytes], reference: SystemResult | None = None) -> None:

@@ -11,8 +11,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from scipy import interpolate
-
 from orchestrator.analysis import linear
 from orchestrator.fmi.system import did_you_mean
 from orchestrator.study import values as read
@@ -88,6 +86,8 @@ def acc_at(frame: pd.DataFrame, dtl) -> np.ndarray:
     out = np.full(dtl.shape, np.nan)
     if len(x) >= 2:
         inside = (dtl >= x[0]) & (dtl <= x[-1])
+        from scipy import interpolate  # here: a worker running a sweep's points needs none of it (nor scipy.optimize)
+
         out[inside] = interpolate.PchipInterpolator(x, y)(dtl[inside])
     return out
 
