@@ -249,10 +249,13 @@ def _run(args) -> int:
     executor = Executor(Options(jobs=args.jobs, store=store, scheduler=scheduler, restart=args.restart,
                                 progress=None if args.quiet else SweepBar(), status=say,
                                 step_bar=None if args.quiet else step_bar))
-    # the workers serve the simulations, the sweeps and then the drawing of the report's plots;
-    # started before the imports below, they import only what the seeds need, meanwhile
+    # the workers serve the simulations, the sweeps and then the drawing of the report's plots:
+    # forked once this process has imported the modules of those tasks, not yet the imports below
+    # (the study kinds', the report's), they carry only what they run
+    from orchestrator.study import seeds, system_plots  # noqa: F401 - imported for the workers
+
     with executor:
-        executor.start(preload=("orchestrator.study.seeds",))
+        executor.start()
         from orchestrator.report import folders
         from orchestrator.study import document
         from orchestrator.study.load import load

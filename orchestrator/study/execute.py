@@ -39,7 +39,6 @@ not depend on where.
 
 from __future__ import annotations
 
-import importlib
 import os
 import shutil
 import signal
@@ -131,7 +130,6 @@ class Executor:
         self._workers = None
         self._marks = None  # the folder where each worker notes the task it runs (see _dead_workers)
         self._depth = 0  # nested with blocks: the outermost closes the workers
-        self._preload: tuple[str, ...] = ()  # modules each local worker imports as it starts (see start)
         remove_leftovers()  # of runs killed before they could
 
     def __enter__(self) -> "Executor":
@@ -150,12 +148,10 @@ class Executor:
             self._workers = None
             shutil.rmtree(self._marks, ignore_errors=True)
 
-    def start(self, preload: tuple[str, ...] = ()) -> None:
-        """Start the local worker processes now (nothing to start in process or on Dask), each
-        importing the modules `preload` names as it starts. Forked before this process imports
-        what only it uses (the report's pandas, scipy and matplotlib), the workers do not carry
-        those in their memory, and they import while this process does."""
-        self._preload = tuple(preload)
+    def start(self) -> None:
+        """Start the local worker processes now (nothing to start in process or on Dask), rather
+        than at the first task: forked before this process imports what only it uses, the
+        workers do not carry that in their memory."""
         if self.in_process or self.options.scheduler or self._workers is not None:
             return
         self._start_workers()
@@ -187,8 +183,11 @@ class Executor:
         finally:
             store.close()
 
-    def map(self, function: Callable, tasks: list[tuple], labels: list[str]) -> list:
-        """Every task's result in task order; raises the first failure in task order."""
+    def map(self, function: Callable, tasks: list[tuple], labels: list[str],
+            each: Callable[[int, object], None] | None = None) -> list:
+        """Every task's result in task order; raises the first failure in task order.
+        `each(k, result)` is called here as task k succeeds, in the order they complete:
+        work on the results done while the other tasks run."""
         outcomes: dict[int, tuple] = {}
         keyed = [Task(str(k), label, _call_or_raise, (function, args))
                  for k, (args, label) in enumerate(zip(tasks, labels))]
@@ -197,6 +196,8 @@ class Executor:
             outcomes[int(task.key)] = record
             if record[0]:
                 self.say(f"[{len(outcomes)}/{len(tasks)}] {task.label} done")
+                if each:
+                    each(int(task.key), record[1])
             return record[0]  # a failure stops the rest
 
         self._dispatch(keyed, finished, raw=True)
@@ -289,7 +290,7 @@ class Executor:
 
         self._marks = tempfile.mkdtemp(prefix=f"cosim-{os.getpid()}-workers-")
         self._workers = ProcessPoolExecutor(max_workers=self.options.jobs, initializer=_worker_start,
-                                            initargs=(os.getpid(), self._preload))
+                                            initargs=(os.getpid(),))
 
     def _dead_workers(self) -> dict[str, str]:
         """Close the broken pool; the key of the task each worker that died was running, with how it died."""
@@ -324,9 +325,9 @@ def _died(cause: str, task: Task, raw: bool):
             "error_kind": "fault"}
 
 
-def _worker_start(parent: int, preload: tuple[str, ...] = ()) -> None:
+def _worker_start(parent: int) -> None:
     """A pool worker's initializer: the worker dies with its parent, however the parent dies;
-    then it imports the modules `preload` names (Executor.start)."""
+    and its large blocks go back to the system when freed."""
     if sys.platform.startswith("linux"):
         import ctypes
 
@@ -342,8 +343,6 @@ def _worker_start(parent: int, preload: tuple[str, ...] = ()) -> None:
 
     threading.Thread(target=watch, name="parent-watch", daemon=True).start()
     return_freed_memory()
-    for name in preload:
-        importlib.import_module(name)
 
 
 #: Blocks of at least this many bytes get their own mapping (glibc's M_MMAP_THRESHOLD): a seed's

@@ -57,11 +57,19 @@ def _run_spectra(scenario: Scenario, executor: Executor) -> StudyResult:
                 record += (["road.front_height"] if scenario.timeseries else []) + plot_variables(spec)
             tasks.append((spec, k, seed_scenario, record, executor.options.step_bar if executor.in_process else None))
             labels.append(f"{spec.name}, seed {seed}")
-    # each seed is analysed where it ran, in parallel; the seeds are combined here
-    seeds = executor.map(simulate_seed, tasks, labels)
-    n = len(sim.seeds)
-    results = [combine_seeds(spec.at(end), [per_end[j] for per_end in seeds[i * n:(i + 1) * n]], scenario)
-               for i, spec in enumerate(scenario.systems) for j, end in enumerate(spec.ends)]
+    # each seed is analysed where it ran, in parallel; a system's seeds are combined here as soon as
+    # they are all done, while the workers run the others'
+    n, seeds, combined = len(sim.seeds), {}, {}
+
+    def combine_when_done(k: int, seed: list) -> None:
+        seeds[k] = seed
+        i, spec = k // n, scenario.systems[k // n]
+        if all(i * n + s in seeds for s in range(n)):
+            combined[i] = [combine_seeds(spec.at(end), [seeds[i * n + s][j] for s in range(n)], scenario)
+                           for j, end in enumerate(spec.ends)]
+
+    executor.map(simulate_seed, tasks, labels, each=combine_when_done)
+    results = [system for i in range(len(scenario.systems)) for system in combined[i]]
     sweeps = [kinds.of(spec).run(spec, scenario, executor) for spec in scenario.sweeps]
     result = StudyResult(scenario=scenario, systems=results, sweeps=sweeps)
     result.findings = [claims.compare(claim, result) for claim in scenario.claims]
