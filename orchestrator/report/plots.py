@@ -14,7 +14,7 @@ from matplotlib.figure import Figure
 from orchestrator.errors import ConfigError, EnvironmentFault
 from orchestrator.files import replaced_whole
 
-__all__ = ["plot_acc_dtl", "fig92"]
+__all__ = ["plot_acc_dtl", "acc_dtl_figure", "fig92"]
 
 
 def plot_acc_dtl(ax, points: pd.DataFrame, curves: pd.DataFrame) -> None:
@@ -32,6 +32,15 @@ def plot_acc_dtl(ax, points: pd.DataFrame, curves: pd.DataFrame) -> None:
     ax.set_ylabel("ACC, weighted rms body acceleration (m/s$^2$)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
+
+
+def acc_dtl_figure(points: pd.DataFrame, curves: pd.DataFrame, title: str, path) -> None:
+    """plot_acc_dtl on a figure of its own under `title`, written to `path` (a file or a binary stream) as PNG."""
+    fig = Figure(figsize=(7.5, 5.5), constrained_layout=True)
+    ax = fig.subplots()
+    plot_acc_dtl(ax, points, curves)
+    ax.set_title(title, fontsize=9)
+    fig.savefig(path, dpi=120, format="png")
 
 
 def fig92(folders: list[Path], out: Path) -> Path:

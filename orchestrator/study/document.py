@@ -18,13 +18,12 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from matplotlib.figure import Figure
 
 from orchestrator.analysis import linear
 from orchestrator.fmi.system import model_description
 from orchestrator.report import folders
 from orchestrator.report.markdown import enum_or_value, fmt, pct, road_description, short_sha256, table
-from orchestrator.report.plots import plot_acc_dtl
+from orchestrator.report.plots import acc_dtl_figure
 from orchestrator.study import response
 from orchestrator.study.kinds import registry as kinds
 from orchestrator.study.claims import curve_table
@@ -54,24 +53,22 @@ def _write_all(result: StudyResult, folder: Path, executor: Executor) -> list[st
     metrics = metrics_table(result)
     metrics.to_csv(folder / "metrics.csv", index=False, float_format="%.6g")
     figures = system_figures(result)
+    files += [name for name, _, _ in figures]
+    curves = curve_table(result) if _acc_dtl_plot(result) else None
+    if curves is not None:  # drawn on the workers with the systems' plots
+        figures.append(("acc_dtl.png", acc_dtl_figure, {"points": metrics, "curves": curves,
+                                                        "title": result.scenario.title}))
     drawn = executor.map(draw, [(plot, arguments) for _, plot, arguments in figures],
                          [f"plot {name}" for name, _, _ in figures])
     for (name, _, _), png in zip(figures, drawn):
         (folder / name).write_bytes(png)  # here: a worker may not see this folder (Dask)
-        files.append(name)
     if result.scenario.timeseries:
         _timeseries(result).to_csv(folder / "timeseries.csv", index=False, float_format="%.9g")
         files.append("timeseries.csv")
     for sweep in result.sweeps:
         files += kinds.of(sweep).write(sweep, folder, metrics)
-    if _acc_dtl_plot(result):
-        curves = curve_table(result)
+    if curves is not None:
         curves.to_csv(folder / "curves.csv", index=False, float_format="%.9g")
-        fig = Figure(figsize=(7.5, 5.5), constrained_layout=True)
-        ax = fig.subplots()
-        plot_acc_dtl(ax, metrics, curves)
-        ax.set_title(result.scenario.title, fontsize=9)
-        fig.savefig(folder / "acc_dtl.png", dpi=120)
         files += ["curves.csv", "acc_dtl.png"]
     (folder / "report.md").write_text(_markdown(result, files), encoding="utf-8")
     return ["report.md"] + files

@@ -45,7 +45,8 @@ def system_figures(result: StudyResult) -> list[tuple[str, Callable, dict]]:
 
 
 def draw(plot: Callable, arguments: dict) -> bytes:
-    """One figure of system_figures drawn (an executor task): its PNG file's bytes."""
+    """One figure drawn by `plot(**arguments, path=...)` (an executor task, e.g. of system_figures):
+    its PNG file's bytes."""
     png = io.BytesIO()
     plot(**arguments, path=png)
     gc.collect()  # a figure's artists refer to each other: its memory is freed now, not at the next collection

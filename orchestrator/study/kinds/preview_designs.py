@@ -12,14 +12,13 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from matplotlib.figure import Figure
 
 from orchestrator.analysis import linear, pade
 from orchestrator.control import preview
 from orchestrator.errors import SimulationError
 from orchestrator.fmi.variables import enum_name, parameter_defaults
 from orchestrator.report.markdown import pct, table
-from orchestrator.report.plots import plot_acc_dtl
+from orchestrator.report.plots import acc_dtl_figure
 from orchestrator.study import values as read
 from orchestrator.study.evaluate import road_psd
 from orchestrator.study.execute import Executor, Task
@@ -169,12 +168,9 @@ def _plot_fig72(sweep: DesignTable, metrics: pd.DataFrame, path: Path) -> None:
     frames = [pd.DataFrame({"curve": law, "acc": frame["acc"], "dtl": frame["dtl"]})
               for law, frame in sweep.usable.items() if len(frame)]
     curves = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=["curve", "acc", "dtl"])
-    fig = Figure(figsize=(7.5, 5.5), constrained_layout=True)
-    ax = fig.subplots()
-    plot_acc_dtl(ax, metrics[metrics["system"].str.endswith("-rear")], curves)
-    ax.set_title(f"rear of the vehicle: active laws at rear SWS = {sweep.spec.sws:g} m (exact delay); "
-                 "systems co-simulated at their own SWS", fontsize=9)
-    fig.savefig(path, dpi=120)
+    acc_dtl_figure(metrics[metrics["system"].str.endswith("-rear")], curves,
+                   f"rear of the vehicle: active laws at rear SWS = {sweep.spec.sws:g} m (exact delay); "
+                   "systems co-simulated at their own SWS", path)
 
 
 def markdown(sweep: DesignTable, study) -> list[str]:
