@@ -55,7 +55,7 @@ def main() -> None:
         csv = Path(work) / "measurements.csv"
         write_measurements(csv, rows)
         size = csv.stat().st_size
-        wall, rss, cpu = medians_of_runs(
+        wall, rss, cpu, _ = medians_of_runs(
             "bench_identify", lambda out: [sys.executable, "-m", "orchestrator", "identify-road", str(csv),
                                            "--speed", "20", "--out", str(out)],
             "estimates.csv", Path(work), repeats, cwd=ROOT, env=ENV)

@@ -4,8 +4,8 @@
 
 - `python -m orchestrator run scenarios/condB.toml` (what `make scenario NAME=condB` runs,
   FMUs built): wall time and peak memory, the summed RSS of the process and its workers
-  (tests/benchmarks/measured.py), medians of --repeats runs, against 6 s and 400 MB;
-  every run's metrics.csv must be the same.
+  (tests/benchmarks/measured.py), medians of --repeats runs, against 6 s and 400 MB, with the
+  summed PSS beside it (judged by no target); every run's metrics.csv must be the same.
 - `python -m orchestrator --help`: wall time, median of --repeats runs, against 0.3 s.
 
 --quick runs condB for 30 s of road and one seed (two batches), once each, and judges no timing.
@@ -38,12 +38,12 @@ def verdict(met: bool) -> str:
 
 def run_condb(repeats: int, extra: list[str]) -> None:
     with tempfile.TemporaryDirectory(prefix="bench-scenario-") as work:
-        wall, rss, cpu = medians_of_runs(
+        wall, rss, cpu, pss = medians_of_runs(
             "bench_scenario", lambda out: [sys.executable, "-m", "orchestrator", "run", str(SCENARIO), "--out",
                                            str(out), "--quiet", *extra],
             "metrics.csv", Path(work), repeats, cwd=ROOT, env=ENV)
     print(f"condB run{' (quick)' if extra else ''}: wall {wall:.2f} s (CPU {cpu:.1f} s), peak RSS (process + workers) "
-          f"{rss / 1e6:.0f} MB, median of {repeats}; metrics.csv the same in every run")
+          f"{rss / 1e6:.0f} MB (summed PSS {pss / 1e6:.0f} MB), median of {repeats}; metrics.csv the same in every run")
     if not extra:
         print(f"  target wall <= {WALL_GOAL:g} s: {verdict(wall <= WALL_GOAL)}")
         print(f"  target peak RSS <= {RSS_GOAL / 1e6:.0f} MB: {verdict(rss <= RSS_GOAL)}")
