@@ -249,20 +249,20 @@ def _run(args) -> int:
     executor = Executor(Options(jobs=args.jobs, store=store, scheduler=scheduler, restart=args.restart,
                                 progress=None if args.quiet else SweepBar(), status=say,
                                 step_bar=None if args.quiet else step_bar))
-    # the workers serve the simulations, the sweeps and then the drawing of the report's plots:
-    # forked once this process has imported the modules of those tasks, not yet the imports below
-    # (the study kinds', the report's), they carry only what they run
-    from orchestrator.study import seeds, system_plots  # noqa: F401 - imported for the workers
+    from orchestrator.report import folders
+    from orchestrator.study import system_plots  # noqa: F401 - imported for the workers (below)
+    from orchestrator.study.load import load
 
+    loaded = load(args.scenario, args.overrides)  # a mistake in it leaves earlier results alone
+    folders.prepare(out)  # an --out that cannot be replaced or written is refused before the run
+    # the workers serve the simulations, the sweeps and then the drawing of the report's plots:
+    # forked now, they share the modules of those tasks and the FMUs' checks the loading made,
+    # but carry none of the imports below (the report's, scipy.stats)
     with executor:
         executor.start()
-        from orchestrator.report import folders
         from orchestrator.study import document
-        from orchestrator.study.load import load
         from orchestrator.study.run import run
 
-        loaded = load(args.scenario, args.overrides)  # a mistake in it leaves earlier results alone
-        folders.prepare(out)  # an --out that cannot be replaced or written is refused before the run
         result = run(loaded, executor)
         files = document.write(result, out, executor)
     if say:

@@ -13,7 +13,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy import optimize
 
 from orchestrator.analysis import linear
 from orchestrator.control import sweep as control_sweep
@@ -313,6 +312,8 @@ def _meeting(spec: EqualWorkspaceSpec, left, right) -> pd.Series:
     def k_sum(log_q1):
         point = design(log_q1)
         return point["K1"] + point["K2"]
+
+    from scipy import optimize  # here: loading a scenario, and the workers forked after it, need none of it
 
     return design(optimize.brentq(k_sum, np.log10(left["q1"]), np.log10(right["q1"]), xtol=1e-9))
 
