@@ -53,7 +53,7 @@ from typing import Callable, Protocol
 from orchestrator.errors import ConfigError, NoSolutionError, SimulationError
 from orchestrator.study.points import PointStore, digest, open_store
 
-__all__ = ["Options", "Progress", "Executor", "Task", "RETRIES", "remove_leftovers"]
+__all__ = ["Options", "Progress", "Executor", "Task", "RETRIES", "remove_leftovers", "return_freed_memory"]
 
 #: How many more times a point whose worker process died is run on a fresh pool.
 RETRIES = 2
@@ -148,6 +148,15 @@ class Executor:
             self._workers = None
             shutil.rmtree(self._marks, ignore_errors=True)
 
+    def start(self) -> None:
+        """Start the local worker processes now (nothing to start in process or on Dask), rather
+        than at the first task: forked before this process imports what only it uses, the
+        workers do not carry that in their memory."""
+        if self.in_process or self.options.scheduler or self._workers is not None:
+            return
+        self._start_workers()
+        self._workers.submit(os.getpid)  # a pool forks its workers on its first task
+
     @property
     def in_process(self) -> bool:
         return self.options.jobs <= 1 and not self.options.scheduler
@@ -174,8 +183,11 @@ class Executor:
         finally:
             store.close()
 
-    def map(self, function: Callable, tasks: list[tuple], labels: list[str]) -> list:
-        """Every task's result in task order; raises the first failure in task order."""
+    def map(self, function: Callable, tasks: list[tuple], labels: list[str],
+            each: Callable[[int, object], None] | None = None) -> list:
+        """Every task's result in task order; raises the first failure in task order.
+        `each(k, result)` is called here as task k succeeds, in the order they complete:
+        work on the results done while the other tasks run."""
         outcomes: dict[int, tuple] = {}
         keyed = [Task(str(k), label, _call_or_raise, (function, args))
                  for k, (args, label) in enumerate(zip(tasks, labels))]
@@ -184,6 +196,8 @@ class Executor:
             outcomes[int(task.key)] = record
             if record[0]:
                 self.say(f"[{len(outcomes)}/{len(tasks)}] {task.label} done")
+                if each:
+                    each(int(task.key), record[1])
             return record[0]  # a failure stops the rest
 
         self._dispatch(keyed, finished, raw=True)
@@ -312,7 +326,8 @@ def _died(cause: str, task: Task, raw: bool):
 
 
 def _worker_start(parent: int) -> None:
-    """A pool worker's initializer: the worker dies with its parent, however the parent dies."""
+    """A pool worker's initializer: the worker dies with its parent, however the parent dies;
+    and its large blocks go back to the system when freed."""
     if sys.platform.startswith("linux"):
         import ctypes
 
@@ -327,6 +342,29 @@ def _worker_start(parent: int) -> None:
         _die()
 
     threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+    return_freed_memory()
+
+
+#: Blocks of at least this many bytes get their own mapping (glibc's M_MMAP_THRESHOLD): a seed's
+#: recording (300 001 rows of 4-8 columns: 10-20 MB) and its frame. Lower, the page faults of
+#: every fresh mapping cost more system time (1 MiB: about 1 s more in a condB run).
+OWN_MAPPING = 4 << 20
+
+
+def return_freed_memory() -> None:
+    """Make large blocks go back to the system when freed (glibc only; elsewhere nothing).
+    By default glibc raises its threshold after the first large free, so the arrays of every
+    later seed come from the heap, which keeps its high-water mark: a worker's memory grew
+    by the temporaries of its largest seed and figure."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    M_MMAP_THRESHOLD = -3
+    try:
+        ctypes.CDLL(None).mallopt(M_MMAP_THRESHOLD, OWN_MAPPING)
+    except AttributeError:  # a C library without mallopt (musl)
+        pass
 
 
 def _die() -> None:
