@@ -24,6 +24,10 @@ from orchestrator.files import sha256
 from orchestrator.fmi.value_kinds import C_TYPE
 
 SOURCE = Path(__file__).resolve().parent / "cosim_core.c"
+#: -O3 as the FMUs (models/fmu_build.py): portable, and bit-identical (the core only copies values and scales
+#: them by a factor, an IEEE operation at any level); the cache key is the source's digest, so a change here
+#: needs a change of the source to be rebuilt
+FLAGS = ("-O3",)
 
 
 #: the functions of CoreFmu, in its order after the component
@@ -83,7 +87,7 @@ def _build(target: Path) -> None:
     headers = Path(fmpy.__file__).resolve().parent / "c-code"
     with tempfile.TemporaryDirectory(dir=target.parent) as tmp:  # never leave a half-written library
         part = Path(tmp) / target.name
-        subprocess.run(["gcc", "-O2", "-shared", "-fPIC", "-std=c99", "-Wall", "-Wextra", "-Werror",
+        subprocess.run(["gcc", *FLAGS, "-shared", "-fPIC", "-std=c99", "-Wall", "-Wextra", "-Werror",
                         "-fvisibility=hidden", f"-I{headers}", str(SOURCE), "-o", str(part)],
                        check=True, capture_output=True, text=True)
         _digest_file(target).write_text(sha256(part))

@@ -127,8 +127,10 @@ static int write_inputs(const CoreFmu *fmus, const CoreTransfer *t, int derivati
         if (t->kind == KIND_REAL) {
             const double *from = t->values;
             double *to = g->values;
-            for (int i = 0; i < g->n; i++)
-                to[i] = g->factor ? g->factor[i] * from[g->index[i]] + g->offset[i] : from[g->index[i]];
+            if (g->factor) /* tested once per target, not per value */
+                for (int i = 0; i < g->n; i++) to[i] = g->factor[i] * from[g->index[i]] + g->offset[i];
+            else
+                for (int i = 0; i < g->n; i++) to[i] = from[g->index[i]];
         } else { /* fmi2Integer and fmi2Boolean are both int */
             const int *from = t->values;
             int *to = g->values;
@@ -137,8 +139,10 @@ static int write_inputs(const CoreFmu *fmus, const CoreTransfer *t, int derivati
         s = set_values(dst, t->kind, g->vrs, g->n, g->values);
         if (s > fmi2Warning) return failed(f, k, g->fmu, SET_CALL[t->kind], s);
         if (derivatives && g->with_derivatives) {
-            for (int i = 0; i < g->n; i++)
-                g->derivatives[i] = g->factor ? g->factor[i] * t->derivatives[g->index[i]] : t->derivatives[g->index[i]];
+            if (g->factor)
+                for (int i = 0; i < g->n; i++) g->derivatives[i] = g->factor[i] * t->derivatives[g->index[i]];
+            else
+                for (int i = 0; i < g->n; i++) g->derivatives[i] = t->derivatives[g->index[i]];
             s = dst->set_input_derivatives(dst->component, g->vrs, (size_t)g->n, g->orders, g->derivatives);
             if (s > fmi2Warning) return failed(f, k, g->fmu, CALL_SET_DERIVATIVES, s);
         }
