@@ -61,21 +61,26 @@ static const char *fmu_state_name(FmuLifecycle s) {
     }
 }
 
+static void fmu_refuse_call(FmuInstance *m, const char *call) {
+    fmu_fail(m, "%s is not allowed in state %s", call, fmu_state_name(m->state));
+}
+
 /* Every entry point starts here: a null instance or a call that is illegal in
-   the current state is refused with a logged reason. */
-static int fmu_allowed(FmuInstance *m, const char *call, int legal_states) {
+   the current state is refused with a logged reason. Inlined (a hot path: a
+   test and a branch per call when legal and not logging), the refusal not. */
+static FMU_INLINE int fmu_allowed(FmuInstance *m, const char *call, int legal_states) {
     if (!m) return 0;
     if (m->state & legal_states) {
-        if (m->logging_on) fmu_log(m, fmi2OK, "logCalls", "%s", call); /* a hot path: no call when off */
+        if (m->logging_on) fmu_log(m, fmi2OK, "logCalls", "%s", call);
         return 1;
     }
-    fmu_fail(m, "%s is not allowed in state %s", call, fmu_state_name(m->state));
+    fmu_refuse_call(m, call);
     return 0;
 }
 
 /* An entry point of one interface only: refused, with a log line, in an
    instance of the other, then checked as any call is. */
-static int fmu_allowed_in(FmuInstance *m, fmi2Type interface, const char *call, int legal_states) {
+static FMU_INLINE int fmu_allowed_in(FmuInstance *m, fmi2Type interface, const char *call, int legal_states) {
     if (!m) return 0;
     if (m->interface != interface) {
         fmu_fail(m, "%s is a %s function, but this instance was instantiated for %s", call,

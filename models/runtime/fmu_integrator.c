@@ -68,9 +68,14 @@ static fmi2Status fmu_check_limits(FmuInstance *m, const char *call) {
     return fmi2OK;
 }
 
+/* The larger of two magnitudes, inline where fmax is a library call; with a
+   NaN the result differs from fmax's, but so does nothing else: a NaN time
+   makes fabs(a - b) NaN, and the comparison below false, either way. */
+static double fmu_larger(double x, double y) { return x > y ? x : y; }
+
 /* Two times name the same communication point when they differ by rounding. */
 static int fmu_same_time(double a, double b) {
-    return fabs(a - b) <= 1e-9 * fmax(1.0, fmax(fabs(a), fabs(b)));
+    return fabs(a - b) <= 1e-9 * fmu_larger(1.0, fmu_larger(fabs(a), fabs(b)));
 }
 
 /* A bound on the internal steps of one communication step: beyond it the
