@@ -17,7 +17,7 @@ static double fmu_input(const FmuInstance *m, int slot, double t) {
 /* Only a continuous input can have derivatives (fmi2SetRealInputDerivatives
    refuses any other): clear those, not the whole array, after each step. */
 static void fmu_clear_input_derivatives(FmuInstance *m) {
-    const FmuModel *md = m->model;
+    const FmuModel *md = fmu_the_model();
     for (size_t k = 0; k < md->n_continuous_inputs; k++) {
         double *d = &m->input_derivatives[(size_t)md->continuous_inputs[k] * FMU_MAX_INPUT_DERIVATIVE_ORDER];
         for (int order = 0; order < FMU_MAX_INPUT_DERIVATIVE_ORDER; order++) d[order] = 0.0;

@@ -26,7 +26,7 @@ static FMU_INLINE void fmu_rk4(FmuInstance *m, double *x, double t, double h, in
 }
 
 static int fmu_states_finite(const FmuInstance *m) {
-    for (size_t j = 0; j < m->model->n_states; j++)
+    for (size_t j = 0; j < fmu_the_model()->n_states; j++)
         if (!isfinite(m->x[j])) return 0;
     return 1;
 }
@@ -54,7 +54,7 @@ static fmi2Status fmu_nonfinite_states(FmuInstance *m, double tc, double h) {
    communication step on the few outputs the table bounds (`limit`), which
    costs a compare each, where a check per RK4 stage would cost four. */
 static fmi2Status fmu_check_limits(FmuInstance *m, const char *call) {
-    const FmuModel *md = m->model;
+    const FmuModel *md = fmu_the_model();
     for (size_t k = 0; k < md->n_limits; k++) {
         const FmuVariable *v = &md->variables[md->limits[k].variable];
         const FmuVariable *p = &md->variables[md->limits[k].parameter];
@@ -89,7 +89,7 @@ static int fmu_same_time(double a, double b) {
 __attribute__((flatten))
 #endif
 static fmi2Status fmu_do_step(FmuInstance *m, double tc, double h) {
-    const FmuModel *md = m->model;
+    const FmuModel *md = fmu_the_model(); /* m->model, as constants: the counts fold, the loops over limits unroll */
     fmi2Status status = fmi2OK;
     size_t substeps = 1;
     int cached, resting;
