@@ -33,20 +33,17 @@ static inline double demand(const Gains *K, const double *x, double road) {
 }
 
 int main(int argc, char **argv) {
-    double duration, h, step, t_fmu, started, u;
-    double x[4], k1[4], k2[4], k3[4], k4[4], xs[4], *out;
-    long n;
+    Run run = run_from_arguments(argc, argv, 1);
+    const Road road = run.road;
+    const double h = run.h;
+    const long n = run.n;
+    double *out = run.out;
+    double step, t_fmu, started, u;
+    double x[4], k1[4], k2[4], k3[4], k4[4], xs[4];
     int substeps;
-    Road road;
     Car c;
     Gains K;
     Wheel w;
-    if (argc != 5) return 2;
-    read_parameters(argv[1]);
-    duration = atof(argv[2]);
-    h = atof(argv[3]);
-    n = (long)(duration / h + 0.5);
-    road = road_from_parameters();
     c.Mb = parameter("car.Mb"), c.Mw = parameter("car.Mw"), c.Ks = parameter("car.Ks"), c.Cs = parameter("car.Cs");
     c.Kt = parameter("car.Kt"), c.Ct = parameter("car.Ct");
     if (parameter("car.T_actuator") != 0.0) {
@@ -58,8 +55,6 @@ int main(int argc, char **argv) {
     K.road = parameter("ctrl.K_road"), K.wheel_velocity = parameter("ctrl.K_wheel_velocity");
     K.body_velocity = parameter("ctrl.K_body_velocity");
     substeps = substeps_of(h, step);
-    out = malloc(sizeof(double) * (size_t)(n + 1));
-    if (!out) return 1;
 
     w = wheel_at(&road, road.wheelbase);
     x[0] = x[1] = w.height;
@@ -87,6 +82,6 @@ int main(int argc, char **argv) {
         }
         t_fmu = tc + h;
     }
-    finish(seconds_now() - started, n, out, (size_t)(n + 1), argv[4]);
+    finish(seconds_now() - started, &run);
     return 0;
 }

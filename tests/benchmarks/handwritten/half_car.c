@@ -59,20 +59,17 @@ static Law law_from_parameters(char axle) {
 }
 
 int main(int argc, char **argv) {
-    double duration, h, step, t_fmu, started, Mb, Ib, a, b, front, rear;
-    double x[8], k1[8], k2[8], k3[8], k4[8], xs[8], u[2], *out;
-    long n;
+    Run run = run_from_arguments(argc, argv, 2);
+    const Road road = run.road;
+    const double h = run.h;
+    const long n = run.n;
+    double *out = run.out;
+    double step, t_fmu, started, Mb, Ib, a, b, front, rear;
+    double x[8], k1[8], k2[8], k3[8], k4[8], xs[8], u[2];
     int substeps;
-    Road road;
     Car c;
     Law Kf, Kr;
     Wheel wf, wr;
-    if (argc != 5) return 2;
-    read_parameters(argv[1]);
-    duration = atof(argv[2]);
-    h = atof(argv[3]);
-    n = (long)(duration / h + 0.5);
-    road = road_from_parameters();
     if (parameter("car.T_actuator") != 0.0 || parameter("car.rear_input") != 1.0) {
         fprintf(stderr, "only car.T_actuator = 0 and car.rear_input = road are written here\n");
         return 1;
@@ -89,8 +86,6 @@ int main(int argc, char **argv) {
     Kf = law_from_parameters('f');
     Kr = law_from_parameters('r');
     substeps = substeps_of(h, step);
-    out = malloc(sizeof(double) * 2 * (size_t)(n + 1));
-    if (!out) return 1;
 
     wf = wheel_at(&road, road.wheelbase);
     wr = wheel_at(&road, 0.0);
@@ -125,6 +120,6 @@ int main(int argc, char **argv) {
         }
         t_fmu = tc + h;
     }
-    finish(seconds_now() - started, n, out, 2 * (size_t)(n + 1), argv[4]);
+    finish(seconds_now() - started, &run);
     return 0;
 }

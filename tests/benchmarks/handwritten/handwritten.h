@@ -172,11 +172,41 @@ static int substeps_of(double h, double step) {
     return n < 1.0 ? 1 : (int)n;
 }
 
-static void finish(double seconds, long n, const double *out, size_t n_values, const char *path) {
-    FILE *f = fopen(path, "wb");
-    printf("%.9f %ld\n", seconds, n);
-    if (!f || fwrite(out, sizeof(double), n_values, f) != n_values) {
-        fprintf(stderr, "cannot write %s\n", path);
+/* ------------------------------------------------------- the command line */
+
+/* What each program's command line gives it: the parameters read, the road
+   generated, the step and the number of steps, and room for the recorded
+   outputs, `columns` at each of the n + 1 communication points. */
+typedef struct {
+    Road road;
+    double h;
+    long n;
+    size_t columns;
+    double *out;
+    const char *out_path;
+} Run;
+
+static Run run_from_arguments(int argc, char **argv, size_t columns) {
+    Run run;
+    if (argc != 5) exit(2);
+    read_parameters(argv[1]);
+    run.h = atof(argv[3]);
+    run.n = (long)(atof(argv[2]) / run.h + 0.5);
+    run.road = road_from_parameters();
+    run.columns = columns;
+    run.out = malloc(sizeof(double) * columns * (size_t)(run.n + 1));
+    if (!run.out) exit(1);
+    run.out_path = argv[4];
+    return run;
+}
+
+/* Print the loop's CPU seconds and steps; write the recorded outputs. */
+static void finish(double seconds, const Run *run) {
+    size_t n_values = run->columns * (size_t)(run->n + 1);
+    FILE *f = fopen(run->out_path, "wb");
+    printf("%.9f %ld\n", seconds, run->n);
+    if (!f || fwrite(run->out, sizeof(double), n_values, f) != n_values) {
+        fprintf(stderr, "cannot write %s\n", run->out_path);
         exit(1);
     }
     fclose(f);

@@ -44,20 +44,17 @@ static inline double body_acceleration(const Car *c, const Valve *v, const doubl
 }
 
 int main(int argc, char **argv) {
-    double duration, h, step, C_soft, C_hard, demand, t_car, started;
-    double x[5], k1[5], k2[5], k3[5], k4[5], xs[5], *out;
-    long n;
+    Run run = run_from_arguments(argc, argv, 1);
+    const Road road = run.road;
+    const double h = run.h;
+    const long n = run.n;
+    double *out = run.out;
+    double step, C_soft, C_hard, demand, t_car, started;
+    double x[5], k1[5], k2[5], k3[5], k4[5], xs[5];
     int substeps;
-    Road road;
     Car c;
     Valve v;
     Wheel w;
-    if (argc != 5) return 2;
-    read_parameters(argv[1]);
-    duration = atof(argv[2]);
-    h = atof(argv[3]);
-    n = (long)(duration / h + 0.5);
-    road = road_from_parameters();
     c.Mb = parameter("car.Mb"), c.Mw = parameter("car.Mw"), c.Ks = parameter("car.Ks");
     c.Kt = parameter("car.Kt"), c.Ct = parameter("car.Ct");
     c.C_min = parameter("car.C_min"), c.C_max = parameter("car.C_max");
@@ -65,8 +62,6 @@ int main(int argc, char **argv) {
     step = parameter("car.integrator_step");
     C_soft = parameter("ctrl.C_soft"), C_hard = parameter("ctrl.C_hard");
     substeps = substeps_of(h, step);
-    out = malloc(sizeof(double) * (size_t)(n + 1));
-    if (!out) return 1;
 
     /* on the road at rest relative to it; the first demand in force from the start */
     w = wheel_at(&road, road.wheelbase);
@@ -103,6 +98,6 @@ int main(int argc, char **argv) {
         }
         t_car = tc + h;
     }
-    finish(seconds_now() - started, n, out, (size_t)(n + 1), argv[4]);
+    finish(seconds_now() - started, &run);
     return 0;
 }
