@@ -13,7 +13,7 @@ static uint64_t fmu_hash_bytes(uint64_t h, const void *data, size_t n) {
 /* What prepare may read: the parameters and the experiment's time span. */
 static uint64_t fmu_parameter_hash(const FmuInstance *m) {
     uint64_t h = 14695981039346656037ULL;
-    const FmuModel *md = m->model;
+    const FmuModel *md = fmu_the_model();
     h = fmu_hash_bytes(h, &m->start_time, sizeof m->start_time);
     h = fmu_hash_bytes(h, &m->stop_time, sizeof m->stop_time);
     h = fmu_hash_bytes(h, &m->stop_time_defined, sizeof m->stop_time_defined);

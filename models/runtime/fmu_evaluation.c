@@ -42,7 +42,7 @@ static int fmu_is_result(const FmuModel *md, const FmuVariable *v) {
    so that a failed step or initialisation can name one: one test per result
    (the generated model->results), the variable looked up only when one fails. */
 static const FmuVariable *fmu_nonfinite_result(const FmuInstance *m) {
-    const FmuModel *md = m->model;
+    const FmuModel *md = fmu_the_model();
     int bad = 0;
     for (size_t k = 0; k < md->n_results; k++) bad |= !isfinite(m->r[md->results[k]]);
     if (!bad) return NULL;
@@ -62,7 +62,7 @@ static fmi2Status fmu_refuse_nonfinite(FmuInstance *m, const FmuVariable *v, con
    derivatives hook, so every importer can read them. Only when one is read:
    a Co-Simulation step does not pay a derivatives evaluation for them. */
 static fmi2Status fmu_expose_states(FmuInstance *m, const char *call) {
-    const FmuModel *md = m->model;
+    const FmuModel *md = fmu_the_model();
     double *dx = m->work;
     if (!md->n_states) return fmi2OK;
     model_hooks.derivatives(m, m->time, m->x, dx);
@@ -122,8 +122,8 @@ static fmi2Status fmu_update_outputs(FmuInstance *m, const char *call) {
 static fmi2Status fmu_initial_values(FmuInstance *m, const char *call) {
     fmi2Status status = fmu_check_bounds(m);
     if (status > fmi2Warning) return status;
-    if (m->model->n_states && !(m->r[m->model->integrator_step_slot] > 0.0))
-        return fmu_fail(m, "variable 'integrator_step' = %g must be positive", m->r[m->model->integrator_step_slot]);
+    if (fmu_the_model()->n_states && !(m->r[fmu_the_model()->integrator_step_slot] > 0.0))
+        return fmu_fail(m, "variable 'integrator_step' = %g must be positive", m->r[fmu_the_model()->integrator_step_slot]);
     status = fmu_worst(status, fmu_prepare(m, call));
     if (status > fmi2Warning) return status;
     if (model_hooks.start) {

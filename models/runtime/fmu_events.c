@@ -13,7 +13,7 @@
 /* Would the model's discrete update change its memory or states at the
    current time? Run on the instance, then undone from m->trial. */
 static fmi2Status fmu_discrete_change_due(FmuInstance *m, const char *call, int *due) {
-    const FmuModel *md = m->model;
+    const FmuModel *md = fmu_the_model();
     double *memory = m->trial, *states = m->trial + md->n_discrete;
     fmi2Status status;
     *due = 0;
@@ -33,7 +33,7 @@ static fmi2Status fmu_discrete_change_due(FmuInstance *m, const char *call, int 
    gives the same result when run again at the same time and inputs, so one
    update converges the event iteration. */
 static fmi2Status fmu_new_discrete_states(FmuInstance *m, fmi2EventInfo *info) {
-    const FmuModel *md = m->model;
+    const FmuModel *md = fmu_the_model();
     fmi2Status status = fmi2OK;
     double next = HUGE_VAL;
     int states_changed = 0;
@@ -89,7 +89,7 @@ static int fmu_vector_length_ok(FmuInstance *m, const char *call, const char *wh
 
 static fmi2Status fmu_set_continuous_states(FmuInstance *m, const fmi2Real x[], size_t n) {
     const char *call = "fmi2SetContinuousStates";
-    if (!fmu_vector_length_ok(m, call, "nx", n, m->model->n_states, x)) return fmi2Error;
+    if (!fmu_vector_length_ok(m, call, "nx", n, fmu_the_model()->n_states, x)) return fmi2Error;
     for (size_t k = 0; k < n; k++)
         if (!isfinite(x[k])) return fmu_fail(m, "%s: x[%zu] = %g is not a finite number", call, k, x[k]);
     if (n) memcpy(m->x, x, n * sizeof(double));
@@ -99,7 +99,7 @@ static fmi2Status fmu_set_continuous_states(FmuInstance *m, const fmi2Real x[], 
 
 static fmi2Status fmu_get_derivatives(FmuInstance *m, fmi2Real dx[], size_t n) {
     const char *call = "fmi2GetDerivatives";
-    if (!fmu_vector_length_ok(m, call, "nx", n, m->model->n_states, dx)) return fmi2Error;
+    if (!fmu_vector_length_ok(m, call, "nx", n, fmu_the_model()->n_states, dx)) return fmi2Error;
     if (!n) return fmi2OK;
     model_hooks.derivatives(m, m->time, m->x, dx);
     for (size_t k = 0; k < n; k++)
@@ -111,7 +111,7 @@ static fmi2Status fmu_get_derivatives(FmuInstance *m, fmi2Real dx[], size_t n) {
 
 static fmi2Status fmu_get_event_indicators(FmuInstance *m, fmi2Real z[], size_t n) {
     const char *call = "fmi2GetEventIndicators";
-    if (!fmu_vector_length_ok(m, call, "ni", n, m->model->n_event_indicators, z)) return fmi2Error;
+    if (!fmu_vector_length_ok(m, call, "ni", n, fmu_the_model()->n_event_indicators, z)) return fmi2Error;
     if (!n) return fmi2OK;
     model_hooks.event_indicators(m, m->time, m->x, z);
     for (size_t k = 0; k < n; k++)
@@ -120,7 +120,7 @@ static fmi2Status fmu_get_event_indicators(FmuInstance *m, fmi2Real z[], size_t 
 }
 
 static fmi2Status fmu_get_continuous_states(FmuInstance *m, fmi2Real x[], size_t n) {
-    if (!fmu_vector_length_ok(m, "fmi2GetContinuousStates", "nx", n, m->model->n_states, x)) return fmi2Error;
+    if (!fmu_vector_length_ok(m, "fmi2GetContinuousStates", "nx", n, fmu_the_model()->n_states, x)) return fmi2Error;
     if (n) memcpy(x, m->x, n * sizeof(double));
     return fmi2OK;
 }
@@ -128,7 +128,7 @@ static fmi2Status fmu_get_continuous_states(FmuInstance *m, fmi2Real x[], size_t
 /* The states are SI displacements, velocities and forces of very different
    sizes; no single scale fits them, so the nominals say "unknown" (1). */
 static fmi2Status fmu_get_nominals(FmuInstance *m, fmi2Real x[], size_t n) {
-    if (!fmu_vector_length_ok(m, "fmi2GetNominalsOfContinuousStates", "nx", n, m->model->n_states, x))
+    if (!fmu_vector_length_ok(m, "fmi2GetNominalsOfContinuousStates", "nx", n, fmu_the_model()->n_states, x))
         return fmi2Error;
     for (size_t k = 0; k < n; k++) x[k] = 1.0;
     return fmi2OK;

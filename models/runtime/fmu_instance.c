@@ -94,7 +94,7 @@ static FMU_INLINE int fmu_allowed_in(FmuInstance *m, fmi2Type interface, const c
 /* Instance lifecycle.                                                 */
 
 static void fmu_to_instantiated(FmuInstance *m) {
-    const FmuModel *md = m->model;
+    const FmuModel *md = fmu_the_model();
     fmu_release(m);
     fmu_apply_start_values(m);
     if (md->n_states) memset(m->x, 0, md->n_states * sizeof(double));
@@ -113,7 +113,7 @@ static void fmu_free_instance(FmuInstance *m) {
     if (!m) return;
     fmu_release(m);
     if (m->s)
-        for (size_t k = 0; k < m->model->n_string; k++) fmu_free(m, m->s[k]);
+        for (size_t k = 0; k < fmu_the_model()->n_string; k++) fmu_free(m, m->s[k]);
     fmu_free(m, m->s);
     fmu_free(m, m->r);
     fmu_free(m, m->i);
@@ -153,7 +153,6 @@ static FmuInstance *fmu_instantiate(fmi2String name, fmi2Type type, fmi2String g
         cb->logger(cb->componentEnvironment, name, fmi2Error, "logStatusError", "fmi2Instantiate: out of memory");
         return NULL;
     }
-    m->model = md;
     m->interface = type;
     m->cb = *cb;
     m->logging_on = logging_on != fmi2False;

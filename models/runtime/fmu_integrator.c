@@ -89,7 +89,7 @@ static int fmu_same_time(double a, double b) {
 __attribute__((flatten))
 #endif
 static fmi2Status fmu_do_step(FmuInstance *m, double tc, double h) {
-    const FmuModel *md = fmu_the_model(); /* m->model, as constants: the counts fold, the loops over limits unroll */
+    const FmuModel *md = fmu_the_model(); /* constants: the counts fold, the loops over limits unroll */
     fmi2Status status = fmi2OK;
     size_t substeps = 1;
     int cached, resting;

@@ -138,7 +138,6 @@ typedef struct {
 } FmuModel;
 
 struct FmuInstance {
-    const FmuModel *model;
     fmi2Type interface;       /* fmi2CoSimulation or fmi2ModelExchange, from fmi2Instantiate */
     fmi2CallbackFunctions cb;
     char *name;

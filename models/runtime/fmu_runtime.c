@@ -21,8 +21,9 @@
 #define FMU_INLINE inline
 #endif
 
-/* The one model of this translation unit (fmu.c defines it before including the runtime): what
-   the hot paths read of it are constants there, where m->model would be loaded on every call. */
+/* The one model of this translation unit (fmu.c defines it before including the runtime). An
+   instance holds no pointer to it: what the runtime reads of it are constants, which the
+   compiler folds in the hot paths, where a pointer would be loaded on every call. */
 static const FmuModel *fmu_the_model(void);
 
 #include "fmu_services.c"     /* log lines, failures, memory: the importer's callbacks */

@@ -28,7 +28,7 @@ static uint32_t fmu_model_hash(const FmuModel *md) {
 }
 
 static size_t fmu_state_size(const FmuInstance *m) {
-    const FmuModel *md = m->model;
+    const FmuModel *md = fmu_the_model();
     size_t size = sizeof(FmuStateHeader);
     size += (md->n_real * (1 + FMU_MAX_INPUT_DERIVATIVE_ORDER) + md->n_states + md->n_discrete) * sizeof(double);
     size += (md->n_integer + md->n_boolean) * sizeof(int32_t);
@@ -42,7 +42,7 @@ static unsigned char *fmu_put(unsigned char *p, const void *data, size_t n) {
 }
 
 static void fmu_state_write(const FmuInstance *m, unsigned char *p, size_t size) {
-    const FmuModel *md = m->model;
+    const FmuModel *md = fmu_the_model();
     FmuStateHeader hd;
     memset(&hd, 0, sizeof hd);
     hd.magic = FMU_STATE_MAGIC;
@@ -110,7 +110,7 @@ static int32_t fmu_payload_int(const unsigned char *p, size_t index) {
    the instance is touched. */
 static fmi2Status fmu_state_check_values(FmuInstance *m, const FmuStateHeader *hd, const unsigned char *q,
                                          const char *call) {
-    const FmuModel *md = m->model;
+    const FmuModel *md = fmu_the_model();
     const unsigned char *reals = q, *derivs = reals + md->n_real * sizeof(double);
     const unsigned char *states = derivs + md->n_real * FMU_MAX_INPUT_DERIVATIVE_ORDER * sizeof(double);
     const unsigned char *ints = states + (md->n_states + md->n_discrete) * sizeof(double);
@@ -155,7 +155,7 @@ static fmi2Status fmu_state_check_values(FmuInstance *m, const FmuStateHeader *h
 /* Check a byte image completely before touching the instance: a state from
    another model, a truncated buffer or a wrong size is refused. */
 static fmi2Status fmu_state_read(FmuInstance *m, const unsigned char *p, size_t size, const char *call) {
-    const FmuModel *md = m->model;
+    const FmuModel *md = fmu_the_model();
     const unsigned char *end = p + size, *q;
     FmuStateHeader hd;
     size_t fixed;

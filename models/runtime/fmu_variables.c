@@ -16,7 +16,7 @@ static FMU_INLINE const FmuVariable *fmu_variable(FmuInstance *m, fmi2ValueRefer
 }
 
 static void fmu_apply_start_values(FmuInstance *m) {
-    const FmuModel *md = m->model;
+    const FmuModel *md = fmu_the_model();
     for (size_t k = 0; k < md->n_variables; k++) {
         const FmuVariable *v = &md->variables[k];
         switch (v->type) {
@@ -55,7 +55,7 @@ static FMU_INLINE int fmu_settable(FmuInstance *m, const FmuVariable *v, const c
 static int fmu_tunable_ok(FmuInstance *m, const FmuVariable *v, double value, const char *call) {
     if (!(m->state & FMU_RUNNING) || v->causality != FMU_PARAMETER) return 1;
     if (!isfinite(value) || (v->has_min && value < v->min) || (v->has_max && value > v->max) ||
-        (v->slot == m->model->integrator_step_slot && v->type == FMU_REAL && !(value > 0.0))) {
+        (v->slot == fmu_the_model()->integrator_step_slot && v->type == FMU_REAL && !(value > 0.0))) {
         fmu_fail(m, "%s: tunable parameter '%s' = %.17g is not finite or outside [%.17g, %.17g]", call, v->name, value,
                  v->has_min ? v->min : -HUGE_VAL, v->has_max ? v->max : HUGE_VAL);
         return 0;
@@ -75,7 +75,7 @@ static double fmu_value_as_double(const FmuInstance *m, const FmuVariable *v) {
 /* Parameters and inputs against their declared bounds: at initialisation,
    out of range, NaN or Inf is refused with the variable, value and bound. */
 static fmi2Status fmu_check_bounds(FmuInstance *m) {
-    const FmuModel *md = m->model;
+    const FmuModel *md = fmu_the_model();
     for (size_t k = 0; k < md->n_variables; k++) {
         const FmuVariable *v = &md->variables[k];
         double value;
