@@ -73,6 +73,13 @@ def test_confidence_interval_matches_t_formula():
         C.confidence_interval([1.0])
 
 
+def test_student_quantile_is_scipy_stats_t_ppf():
+    """The intervals take the quantile from scipy.special without importing scipy.stats: the same value."""
+    for dof in (1, 2, 4, 9, 29, 299):
+        for p in (0.5, 0.9, 0.95, 0.975, 0.995):
+            assert C.student_quantile(p, dof) == stats.t.ppf(p, dof)
+
+
 def _ar2(fs, f_res=1.2, r=0.97):
     """AR(2) resonator coefficients (a resonance like a body mode)."""
     return [1.0], [1.0, -2 * r * np.cos(2 * np.pi * f_res / fs), r**2]

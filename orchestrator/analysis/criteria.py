@@ -33,6 +33,7 @@ __all__ = [
     "criteria",
     "criteria_from_spectra",
     "confidence_interval",
+    "student_quantile",
     "batch_means",
     "batch_mean_squares",
     "mean_square_interval",
@@ -146,11 +147,17 @@ def confidence_interval(values, confidence=0.95):
     n = v.size
     if n < 2:
         raise ValueError("need at least two values for a confidence interval")
-    from scipy import stats  # ~0.6 s to import, and only the intervals need it
-
     mean = v.mean()
-    half = stats.t.ppf(0.5 + confidence / 2.0, n - 1) * v.std(ddof=1) / np.sqrt(n)
+    half = student_quantile(0.5 + confidence / 2.0, n - 1) * v.std(ddof=1) / np.sqrt(n)
     return Interval(float(mean), float(mean - half), float(mean + half))
+
+
+def student_quantile(p: float, dof: int) -> float:
+    """The Student t quantile, the value scipy.stats.t.ppf(p, dof) gives for 0 < p < 1 (it is
+    scipy.special.stdtrit, which t.ppf calls), without importing scipy.stats: ~0.6 s and ~45 MB."""
+    from scipy import special
+
+    return float(special.stdtrit(dof, p))
 
 
 def batch_means(x, fs, n_batches=10, weighting=None, band=DEFAULT_BAND, scale=1.0,
@@ -217,11 +224,9 @@ def change_interval(subject_ms, reference_ms, confidence=0.95):
     s, r = np.asarray(subject_ms, dtype=float), np.asarray(reference_ms, dtype=float)
     if s.shape != r.shape or s.size < 2:
         raise ValueError("paired batches of equal number (at least two) are required")
-    from scipy import stats  # as in confidence_interval
-
     R = s.sum() / r.sum()
     se = np.sqrt(np.var(s - R * r, ddof=1) / s.size) / r.mean()
-    t = stats.t.ppf(0.5 + confidence / 2.0, s.size - 1)
+    t = student_quantile(0.5 + confidence / 2.0, s.size - 1)
     return Interval(np.sqrt(R) - 1.0, np.sqrt(max(R - t * se, 0.0)) - 1.0, np.sqrt(R + t * se) - 1.0)
 
 

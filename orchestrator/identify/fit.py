@@ -66,9 +66,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy import optimize, signal, stats
+from scipy import optimize, signal
 
 from orchestrator.analysis import linear
+from orchestrator.analysis.criteria import student_quantile
 from orchestrator.study import values as read
 from orchestrator.errors import ConfigError
 from orchestrator.identify.measurements import SIGNALS, Measurements
@@ -535,7 +536,7 @@ def fit_psd(m: Measurements, V: float, vehicle: dict | None = None, band=PSD_BAN
         meat += np.outer(score, score)
     cov = _covariance(J, meat, clusters / (clusters - len(fit)))
     dof = clusters - len(fit)
-    t = float(stats.t.ppf(0.5 + confidence / 2, dof))
+    t = student_quantile(0.5 + confidence / 2, dof)
     G, p_fit, car = _unpack(fit, x, G0, p0, vehicle)
     estimates = _estimates(fit, x, cov, t, G, p_fit, car)
     modelled = model_psd(car, G, p_fit, V, np.maximum(f_all, 1e-6), arm_position, n_co, signals)
@@ -706,7 +707,7 @@ def _fit_road(data: RmsData, road: RmsRoad, fit, p, confidence) -> "RmsRoadFit":
     J = _jacobian(residual, x, fit)
     dof = len(pairs) - len(fit)
     s2 = float(r @ r) / dof
-    t = float(stats.t.ppf(0.5 + confidence / 2, dof))
+    t = student_quantile(0.5 + confidence / 2, dof)
     G, p_fit, _ = _unpack(fit, x, 1.0, p0, cars[0])
     fitted_cars = cars_at(x)
     estimates = _estimates(fit, x, _covariance(J, scale=s2), t, G, p_fit, fitted_cars[0], all_vehicle=False)

@@ -24,6 +24,15 @@ __all__ = ["system_figures", "draw", "plot_psd", "SCATTER_POINTS"]
 SCATTER_POINTS = 20000  # most points a force-velocity scatter draws
 
 
+def _figure(figsize, **margins) -> Figure:
+    """A figure whose axes sit at fixed margins (fractions of its size), laid out for these plots'
+    labels: constrained layout would draw each figure a second time to measure it, most of a
+    plot's cost, for the same result on labels whose length is known."""
+    fig = Figure(figsize=figsize)
+    fig.subplots_adjust(**margins)
+    return fig
+
+
 def system_figures(result: StudyResult) -> list[tuple[str, Callable, dict]]:
     """Every plot of the study's systems as (file name, drawing function, its arguments but the
     path): each is drawn on its own, so they can be drawn in parallel. The PSD plots first, then
@@ -59,7 +68,7 @@ def plot_psd(system: SystemResult, scenario: Scenario, path: Path | IO[bytes], r
     f = system.frequency
     shown = plotted(f, (lo, hi))
     seeds = len(scenario.simulation.seeds)
-    fig = Figure(figsize=(11, 4.2), constrained_layout=True)
+    fig = _figure((11, 4.2), left=0.065, right=0.99, bottom=0.11, top=0.87, wspace=0.17)
     axes = fig.subplots(1, 2)
     panels = [("ACC", f"weighted body acceleration ({scenario.analysis.weighting}), (m/s$^2$)$^2$/Hz"),
               ("DTL", "dynamic tyre load, kN$^2$/Hz")]
@@ -93,7 +102,7 @@ def _plot_force_velocity(system: SystemResult, path: Path | IO[bytes]) -> None:
     frame, car = system.first_record, system.spec.vehicle_values
     v, force = frame["car.suspension_velocity"].to_numpy(), frame["car.damper_force"].to_numpy() / 1e3
     stride = max(1, len(v) // SCATTER_POINTS)  # drawing more points than the figure resolves only costs time
-    fig = Figure(figsize=(6.5, 4.8), constrained_layout=True)
+    fig = _figure((6.5, 4.8), left=0.11, right=0.98, bottom=0.1, top=0.93)
     ax = fig.subplots()
     ax.scatter(v[::stride], force[::stride], s=1, alpha=0.3, lw=0, rasterized=True,
                label="first seed, every communication step" if stride == 1 else f"first seed, every {stride}th step")
@@ -118,7 +127,7 @@ def _plot_switching(system: SystemResult, path: Path | IO[bytes]) -> None:
     frame = frame[frame["time"] < frame["time"].iloc[0] + 1.0]
     t = frame["time"].to_numpy()
     body, wheel = frame["car.body_velocity"].to_numpy(), frame["car.wheel_velocity"].to_numpy()
-    fig = Figure(figsize=(8, 5.5), constrained_layout=True)
+    fig = _figure((8, 5.5), left=0.09, right=0.98, bottom=0.09, top=0.94, hspace=0.08)
     (top, bottom) = fig.subplots(2, 1, sharex=True)
     top.plot(t, body, lw=1.0, label="body velocity z2'")
     top.plot(t, body - wheel, lw=1.0, label="relative velocity z2' - z1'")
