@@ -250,14 +250,13 @@ def _run(args) -> int:
                                 progress=None if args.quiet else SweepBar(), status=say,
                                 step_bar=None if args.quiet else step_bar))
     from orchestrator.report import folders
-    from orchestrator.study import system_plots  # noqa: F401 - imported for the workers (below)
     from orchestrator.study.load import load
 
     loaded = load(args.scenario, args.overrides)  # a mistake in it leaves earlier results alone
     folders.prepare(out)  # an --out that cannot be replaced or written is refused before the run
     # the workers serve the simulations, the sweeps and then the drawing of the report's plots:
-    # forked now, they share the modules of those tasks and the FMUs' checks the loading made,
-    # but carry none of the imports below (the report's, scipy.stats)
+    # forked now, they share the modules of the simulations and the FMUs' checks the loading made,
+    # but carry none of the imports below (the report's); matplotlib only they import, to draw
     with executor:
         executor.start()
         from orchestrator.study import document

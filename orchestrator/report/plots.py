@@ -1,6 +1,6 @@
 """Charts shared by the reports: ACC against DTL (systems as points, sweeps as curves),
-and Fig 9.2's panels from finished results folders. Figures are drawn on
-matplotlib.figure.Figure, never through pyplot, so a user's backend is left alone."""
+and Fig 9.2's panels from finished results folders. Figures are drawn off-screen
+(orchestrator.figures), never through pyplot, so a user's backend is left alone."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from matplotlib.figure import Figure
 
 from orchestrator.errors import ConfigError, EnvironmentFault
+from orchestrator.figures import new_figure
 from orchestrator.files import replaced_whole
 
 __all__ = ["plot_acc_dtl", "acc_dtl_figure", "fig92"]
@@ -36,7 +36,7 @@ def plot_acc_dtl(ax, points: pd.DataFrame, curves: pd.DataFrame) -> None:
 
 def acc_dtl_figure(points: pd.DataFrame, curves: pd.DataFrame, title: str, path) -> None:
     """plot_acc_dtl on a figure of its own under `title`, written to `path` (a file or a binary stream) as PNG."""
-    fig = Figure(figsize=(7.5, 5.5), constrained_layout=True)
+    fig = new_figure(figsize=(7.5, 5.5), constrained_layout=True)
     ax = fig.subplots()
     plot_acc_dtl(ax, points, curves)
     ax.set_title(title, fontsize=9)
@@ -57,7 +57,7 @@ def fig92(folders: list[Path], out: Path) -> Path:
                        else pd.DataFrame(columns=["curve", "acc", "dtl"])))
     if not panels:
         raise ConfigError("fig92: give at least one results folder")
-    fig = Figure(figsize=(5.5 * len(panels), 4.8), constrained_layout=True)
+    fig = new_figure(figsize=(5.5 * len(panels), 4.8), constrained_layout=True)
     axes = fig.subplots(1, len(panels), squeeze=False)
     for ax, (name, table, curves) in zip(axes[0], panels):
         plot_acc_dtl(ax, table, curves)

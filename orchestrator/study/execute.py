@@ -39,6 +39,7 @@ not depend on where.
 
 from __future__ import annotations
 
+import gc
 import os
 import shutil
 import signal
@@ -155,7 +156,9 @@ class Executor:
         if self.in_process or self.options.scheduler or self._workers is not None:
             return
         self._start_workers()
+        gc.freeze()
         self._workers.submit(os.getpid)  # a pool forks its workers on its first task
+        gc.unfreeze()
 
     @property
     def in_process(self) -> bool:

@@ -105,10 +105,9 @@ def _display(signal: str) -> tuple[float, str]:
 def plot(results: list[ResponseResult], signals: tuple[str, ...], path, title: str = "") -> None:
     """One panel per signal, every system overlaid; the rear wheel's contact marked."""
     # imported here: a worker that imports this module for its results need not load matplotlib;
-    # drawn on matplotlib.figure.Figure, never through pyplot, so a user's backend is left alone
-    from matplotlib.figure import Figure
+    from orchestrator.figures import new_figure  # off-screen, never through pyplot: a user's backend is left alone
 
-    fig = Figure(figsize=(8, 2.6 * len(signals)), constrained_layout=True)
+    fig = new_figure(figsize=(8, 2.6 * len(signals)), constrained_layout=True)
     axes = fig.subplots(len(signals), 1, sharex=True)
     axes = np.atleast_1d(axes)
     for ax, signal in zip(axes, signals):

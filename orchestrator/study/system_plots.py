@@ -12,9 +12,9 @@ from pathlib import Path
 from typing import IO, Callable
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from orchestrator.analysis import linear
+from orchestrator.figures import new_figure
 from orchestrator.study.seeds import PLOT_VARIABLES, PLOTTED_MARGIN, plotted
 from orchestrator.study.results import StudyResult, SystemResult
 from orchestrator.study.spec import UNITS, Scenario
@@ -24,11 +24,11 @@ __all__ = ["system_figures", "draw", "plot_psd", "SCATTER_POINTS"]
 SCATTER_POINTS = 20000  # most points a force-velocity scatter draws
 
 
-def _figure(figsize, **margins) -> Figure:
+def _figure(figsize, **margins):
     """A figure whose axes sit at fixed margins (fractions of its size), laid out for these plots'
     labels: constrained layout would draw each figure a second time to measure it, most of a
     plot's cost, for the same result on labels whose length is known."""
-    fig = Figure(figsize=figsize)
+    fig = new_figure(figsize=figsize)
     fig.subplots_adjust(**margins)
     return fig
 
@@ -64,6 +64,8 @@ def draw(plot: Callable, arguments: dict) -> bytes:
 
 def plot_psd(system: SystemResult, scenario: Scenario, path: Path | IO[bytes], reference: SystemResult | None = None) -> None:
     """Weighted body-acceleration PSD and tyre-load PSD, band shaded, exact and the reference system overlaid."""
+    from matplotlib.ticker import LogLocator
+
     lo, hi = scenario.analysis.band
     f = system.frequency
     shown = plotted(f, (lo, hi))
@@ -90,6 +92,8 @@ def plot_psd(system: SystemResult, scenario: Scenario, path: Path | IO[bytes], r
         ax.set_title(f"{c} = {m.value:#.4g} {UNITS[c].replace('^2', '²')}" +
                      (f" (exact {system.exact[c]:#.4g})" if system.exact else
                       f" ({linear.UNSTABLE}: no exact value)" if system.unstable is not None else ""))
+        for axis in (ax.xaxis, ax.yaxis):  # minor grid lines at 2 and 5 of each decade: 1-2-5, a quarter of
+            axis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))  # the ticks (and their cost) of all eight
         ax.grid(True, which="both", lw=0.3)
         ax.legend(fontsize=8, loc="lower left")
     fig.suptitle(f"{system.spec.name}: {scenario.title}", fontsize=10)

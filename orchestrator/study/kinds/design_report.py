@@ -9,12 +9,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-# figures are drawn on matplotlib.figure.Figure, never through pyplot, so a user's backend is left alone
-from matplotlib.figure import Figure
 import numpy as np
 import pandas as pd
 
 from orchestrator.analysis import contour
+from orchestrator.figures import new_figure  # off-screen, never through pyplot: a user's backend is left alone
 from orchestrator.report.markdown import table
 from orchestrator.study.kinds.common import short, unstable_count
 from orchestrator.study.kinds.design_spec import DERIVED, DesignSweepResult
@@ -73,7 +72,7 @@ def _plot_grid(result: DesignSweepResult, path: Path) -> None:
     x_path = spec.curve or next(iter(spec.axes))
     scale, unit = _scale(x_path)
     curves = result.curve_frames()
-    fig = Figure(figsize=(11, 8.5), constrained_layout=True)
+    fig = new_figure(figsize=(11, 8.5), constrained_layout=True)
     axes = fig.subplots(2, 2)
     for ax, c in zip(axes.flat[:3], ("sws", "acc", "dtl")):
         for label, frame in curves.items():
@@ -106,7 +105,7 @@ def _plot_contour(result: DesignSweepResult, path: Path) -> None:
     s_scale, s_unit = _scale(solve)
     usable = result.usable
     curves = result.curve_frames()
-    fig = Figure(figsize=(13, 5.8), constrained_layout=True)
+    fig = new_figure(figsize=(13, 5.8), constrained_layout=True)
     (ax, side) = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.6, 1]})
     if result.lines is not None and len(result.lines):
         lines = result.lines[result.lines["reason"] == ""]
