@@ -254,16 +254,18 @@ def _run(args) -> int:
 
     loaded = load(args.scenario, args.overrides)  # a mistake in it leaves earlier results alone
     folders.prepare(out)  # an --out that cannot be replaced or written is refused before the run
-    # the workers serve the simulations, the sweeps and then the drawing of the report's plots:
-    # forked now, they share the modules of the simulations and the FMUs' checks the loading made,
-    # but carry none of the imports below (the report's); matplotlib only they import, to draw
+    # the workers serve the simulations and the sweeps: forked now, they share the modules of the
+    # simulations and the FMUs' checks the loading made, but carry none of the imports below (the
+    # report's, matplotlib: this process draws the plots)
     with executor:
         executor.start()
         from orchestrator.study import document
         from orchestrator.study.run import run
+        from orchestrator.study.system_plots import Drawing
 
-        result = run(loaded, executor)
-        files = document.write(result, out, executor)
+        drawing = Drawing(loaded)  # here, while the workers simulate: they need no matplotlib
+        result = run(loaded, executor, each_system=drawing)
+    files = document.write(result, out, drawn=drawing.drawn)
     if say:
         say(f"wrote {out}/: {', '.join(files)}")
     if executor.failed:  # written, but not a complete result (a rerun retries the points not failed by the input)

@@ -135,3 +135,27 @@ def test_jobs_below_one_is_refused(tmp_path):
     assert proc.returncode == 2 and proc.stderr.strip() == (
         "error: --jobs 0: a number of worker processes >= 1 is required")
     assert not (tmp_path / "x").exists()
+
+
+def test_plots_drawn_as_systems_finish_are_those_of_the_finished_result(tmp_path):
+    """system_plots.Drawing, the run's each_system hook, draws each system's plots as soon as it and
+    the reference system are in (here the reference is the last system, so the others wait for it):
+    the same PNG bytes as system_figures drawn from the finished result. The first seed's record
+    is kept only over the span its plot shows (the switching plot's first second)."""
+    from orchestrator.study.load import load
+    from orchestrator.study.run import run
+    from orchestrator.study.seeds import PLOTTED_SPAN
+    from orchestrator.study.system_plots import Drawing, draw, system_figures
+
+    path = tmp_path / "tiny.toml"
+    path.write_text(TINY.replace('reference = "passive"', 'reference = "active"'))
+    scenario = load(path)
+    drawing = Drawing(scenario)
+    result = run(scenario, each_system=drawing)
+    figures = system_figures(result)
+    assert sorted(drawing.drawn) == sorted(name for name, _, _ in figures)
+    for name, plot, arguments in figures:
+        assert drawing.drawn[name] == draw(plot, arguments), name
+    records = {s.spec.name: s.first_record["time"].to_numpy() for s in result.systems}
+    assert records["switchable"][-1] - records["switchable"][0] < PLOTTED_SPAN["Karnopp"]
+    assert records["cv"][-1] - records["cv"][0] > 30.0

@@ -39,14 +39,15 @@ NAMES = {"ACC": "weighted rms body acceleration", "DTL": "rms dynamic tyre load"
          "SWS": "rms suspension working space"}
 
 
-def write(result: StudyResult, out: Path, executor: Executor | None = None) -> list[str]:
+def write(result: StudyResult, out: Path, executor: Executor | None = None,
+          drawn: dict[str, bytes] | None = None) -> list[str]:
     """Write all outputs to `out` (replaced whole, folders.write_folder); returns the file names.
-    The systems' plots are drawn on `executor` (default: in this process), in parallel on its
-    workers, and written here."""
-    return folders.write_folder(out, lambda folder: _write_all(result, folder, executor or Executor()))
+    The plots are those `drawn` already (PNG bytes by file name, e.g. system_plots.Drawing's)
+    and the others drawn on `executor` (default: in this process), in parallel on its workers."""
+    return folders.write_folder(out, lambda folder: _write_all(result, folder, executor or Executor(), drawn or {}))
 
 
-def _write_all(result: StudyResult, folder: Path, executor: Executor) -> list[str]:
+def _write_all(result: StudyResult, folder: Path, executor: Executor, drawn: dict[str, bytes]) -> list[str]:
     if result.responses:
         return _write_responses(result, folder)
     files = ["metrics.csv"]
@@ -58,10 +59,12 @@ def _write_all(result: StudyResult, folder: Path, executor: Executor) -> list[st
     if curves is not None:  # drawn on the workers with the systems' plots
         figures.append(("acc_dtl.png", acc_dtl_figure, {"points": metrics, "curves": curves,
                                                         "title": result.scenario.title}))
-    drawn = executor.map(draw, [(plot, arguments) for _, plot, arguments in figures],
-                         [f"plot {name}" for name, _, _ in figures])
-    for (name, _, _), png in zip(figures, drawn):
-        (folder / name).write_bytes(png)  # here: a worker may not see this folder (Dask)
+    missing = [(name, plot, arguments) for name, plot, arguments in figures if name not in drawn]
+    pngs = executor.map(draw, [(plot, arguments) for _, plot, arguments in missing],
+                        [f"plot {name}" for name, _, _ in missing])
+    drawn = {**drawn, **{name: png for (name, _, _), png in zip(missing, pngs)}}
+    for name, _, _ in figures:
+        (folder / name).write_bytes(drawn[name])  # here: a worker may not see this folder (Dask)
     if result.scenario.timeseries:
         _timeseries(result).to_csv(folder / "timeseries.csv", index=False, float_format="%.9g")
         files.append("timeseries.csv")

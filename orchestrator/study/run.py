@@ -12,11 +12,13 @@ back in task order, so the numbers do not depend on the number of workers.
 
 from __future__ import annotations
 
+from typing import Callable
+
 from orchestrator.study import claims, response
 from orchestrator.study.kinds import registry as kinds
 from orchestrator.study.evaluate import combine_seeds
 from orchestrator.study.execute import Executor
-from orchestrator.study.results import StudyResult
+from orchestrator.study.results import StudyResult, SystemResult
 from orchestrator.study.seeds import plot_variables, simulate_seed
 from orchestrator.study.spec import Scenario, criteria_outputs
 from orchestrator.study.verdicts import Finding
@@ -24,7 +26,8 @@ from orchestrator.study.verdicts import Finding
 __all__ = ["run"]
 
 
-def run(scenario: Scenario, executor: Executor | None = None) -> StudyResult:
+def run(scenario: Scenario, executor: Executor | None = None,
+        each_system: Callable[[list[SystemResult]], None] | None = None) -> StudyResult:
     """Simulate and analyse every system of the scenario, run its sweeps and check its claims.
 
     Parameters
@@ -32,6 +35,9 @@ def run(scenario: Scenario, executor: Executor | None = None) -> StudyResult:
     executor : Executor, optional
         Where the tasks run and the sweep points are stored (default: in this process, in memory);
         in-process simulations show its Options.step_bar.
+    each_system : callable, optional
+        Called here with a system's results (one per end of the car) as soon as its seeds are
+        combined, while the executor runs the other systems' (e.g. system_plots.Drawing).
 
     Raises
     ------
@@ -42,10 +48,10 @@ def run(scenario: Scenario, executor: Executor | None = None) -> StudyResult:
     with executor:  # its worker processes serve every task of the study, then stop
         if scenario.analysis.kind == "response":
             return _run_responses(scenario, executor)
-        return _run_spectra(scenario, executor)
+        return _run_spectra(scenario, executor, each_system)
 
 
-def _run_spectra(scenario: Scenario, executor: Executor) -> StudyResult:
+def _run_spectra(scenario: Scenario, executor: Executor, each_system) -> StudyResult:
     """Every system for every seed, the seeds combined; then the sweeps and the claims."""
     sim = scenario.simulation
     seed_scenario = scenario.without_sweeps()
@@ -67,6 +73,8 @@ def _run_spectra(scenario: Scenario, executor: Executor) -> StudyResult:
         if all(i * n + s in seeds for s in range(n)):
             combined[i] = [combine_seeds(spec.at(end), [seeds[i * n + s][j] for s in range(n)], scenario)
                            for j, end in enumerate(spec.ends)]
+            if each_system:
+                each_system(combined[i])
 
     executor.map(simulate_seed, tasks, labels, each=combine_when_done)
     results = [system for i in range(len(scenario.systems)) for system in combined[i]]

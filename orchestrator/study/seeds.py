@@ -21,7 +21,7 @@ from orchestrator.errors import ConfigError, SimulationError
 from orchestrator.fmi.master import simulate
 from orchestrator.study.spec import CRITERIA, Scenario, SystemSpec, criteria_outputs
 
-__all__ = ["PLOT_VARIABLES", "PLOTTED_MARGIN", "plotted", "SeedResult", "simulate_seed", "simulate_system", "plot_variables", "records",
+__all__ = ["PLOT_VARIABLES", "PLOTTED_SPAN", "PLOTTED_MARGIN", "plotted", "SeedResult", "simulate_seed", "simulate_system", "plot_variables", "records",
            "psd_options", "record_criteria"]
 
 
@@ -32,6 +32,10 @@ PLOT_VARIABLES = {
     "ClippedOptimal": ("car.suspension_velocity", "car.damper_force"),
     "Karnopp": ("car.body_velocity", "car.wheel_velocity", "ctrl.damping_demand", "car.damping_coefficient"),
 }
+
+#: Seconds from its start of the record a controller's plot shows, where it shows less than all
+#: of it: the switching plot's first second (only that part is kept and travels back).
+PLOTTED_SPAN = {"Karnopp": 1.0}
 
 
 #: A system's result keeps its spectra (drawn in its PSD plot, nothing else reads them) over the
@@ -100,10 +104,13 @@ def _analyse_end(spec: SystemSpec, frame: pd.DataFrame, end: str, scenario: Scen
 
 def _kept_record(frame: pd.DataFrame, spec: SystemSpec, scenario: Scenario) -> pd.DataFrame:
     """The time histories the report uses: every one for timeseries.csv, else the time and the
-    variables of the controller's plot (the rest would only travel back and stay in memory)."""
+    variables of the controller's plot over the span it shows (the rest would only travel back
+    and stay in memory)."""
     if scenario.timeseries:
         return frame
-    return frame[["time", *(v for v in PLOT_VARIABLES.get(spec.controller, ()) if v in frame.columns)]]
+    kept = frame[["time", *(v for v in PLOT_VARIABLES.get(spec.controller, ()) if v in frame.columns)]]
+    span = PLOTTED_SPAN.get(spec.controller)
+    return kept if span is None else kept[kept["time"] < kept["time"].iloc[0] + span]
 
 
 def simulate_seed(spec: SystemSpec, k: int, scenario: Scenario, record: list[str], step_bar=None) -> list[SeedResult]:

@@ -15,11 +15,11 @@ import numpy as np
 
 from orchestrator.analysis import linear
 from orchestrator.figures import new_figure
-from orchestrator.study.seeds import PLOT_VARIABLES, PLOTTED_MARGIN, plotted
+from orchestrator.study.seeds import PLOT_VARIABLES, PLOTTED_MARGIN, PLOTTED_SPAN, plotted
 from orchestrator.study.results import StudyResult, SystemResult
 from orchestrator.study.spec import UNITS, Scenario
 
-__all__ = ["system_figures", "draw", "plot_psd", "SCATTER_POINTS"]
+__all__ = ["system_figures", "Drawing", "draw", "plot_psd", "SCATTER_POINTS"]
 
 SCATTER_POINTS = 20000  # most points a force-velocity scatter draws
 
@@ -41,16 +41,49 @@ def system_figures(result: StudyResult) -> list[tuple[str, Callable, dict]]:
     scenario = result.scenario.without_sweeps()
     # a PSD plot draws spectra: the first seed's record and the batches need not travel to its worker
     spectra = {id(s): dataclasses.replace(s, first_record=None, batch_ms=None) for s in result.systems}
-    figures = [(f"psd_{s.spec.name}.png", plot_psd,
-                {"system": spectra[id(s)], "scenario": scenario,
-                 "reference": None if s is reference or reference is None else spectra[id(reference)]})
+    figures = [_psd_figure(spectra[id(s)], scenario, None if reference is None else spectra[id(reference)])
                for s in result.systems]
-    for system in result.systems:
-        controller = system.spec.controller
-        if controller in DAMPER_PLOTS and set(PLOT_VARIABLES[controller]) <= set(system.first_record.columns):
-            prefix, plot = DAMPER_PLOTS[controller]
-            figures.append((f"{prefix}_{system.spec.name}.png", plot, {"system": system}))
-    return figures
+    return figures + [figure for s in result.systems for figure in _damper_figures(s)]
+
+
+class Drawing:
+    """Each system's plots drawn in this process as soon as its result and the reference system's
+    are in (study.run's each_system), so that they are drawn while the workers simulate the other
+    systems and the workers never load matplotlib. `drawn`: PNG bytes by file name, for
+    document.write."""
+
+    def __init__(self, scenario: Scenario):
+        names = {name for spec in scenario.systems for name in spec.result_names}
+        self.drawn: dict[str, bytes] = {}
+        self._scenario = scenario
+        self._reference_name = scenario.reference if scenario.reference in names else None
+        self._reference: SystemResult | None = None
+        self._waiting: list[SystemResult] = []  # until the reference is in
+
+    def __call__(self, systems: list[SystemResult]) -> None:
+        self._waiting += systems
+        self._reference = next((s for s in systems if s.spec.name == self._reference_name), self._reference)
+        if self._reference_name is not None and self._reference is None:
+            return
+        for system in self._waiting:
+            for name, plot, arguments in [_psd_figure(system, self._scenario, self._reference),
+                                          *_damper_figures(system)]:
+                self.drawn[name] = draw(plot, arguments)
+        self._waiting = []
+
+
+def _psd_figure(system: SystemResult, scenario: Scenario, reference: SystemResult | None) -> tuple:
+    return (f"psd_{system.spec.name}.png", plot_psd,
+            {"system": system, "scenario": scenario,
+             "reference": None if reference is None or reference.spec.name == system.spec.name else reference})
+
+
+def _damper_figures(system: SystemResult) -> list[tuple]:
+    controller = system.spec.controller
+    if controller in DAMPER_PLOTS and set(PLOT_VARIABLES[controller]) <= set(system.first_record.columns):
+        prefix, plot = DAMPER_PLOTS[controller]
+        return [(f"{prefix}_{system.spec.name}.png", plot, {"system": system})]
+    return []
 
 
 def draw(plot: Callable, arguments: dict) -> bytes:
@@ -128,7 +161,7 @@ def _plot_force_velocity(system: SystemResult, path: Path | IO[bytes]) -> None:
 def _plot_switching(system: SystemResult, path: Path | IO[bytes]) -> None:
     """The first second of the record: body and relative velocity, demanded and actual coefficient (Figs 6.3, 6.4)."""
     frame = system.first_record
-    frame = frame[frame["time"] < frame["time"].iloc[0] + 1.0]
+    frame = frame[frame["time"] < frame["time"].iloc[0] + PLOTTED_SPAN["Karnopp"]]  # as kept, unless timeseries.csv keeps all
     t = frame["time"].to_numpy()
     body, wheel = frame["car.body_velocity"].to_numpy(), frame["car.wheel_velocity"].to_numpy()
     fig = _figure((8, 5.5), left=0.09, right=0.98, bottom=0.09, top=0.94, hspace=0.08)
