@@ -141,7 +141,8 @@ def test_plots_drawn_as_systems_finish_are_those_of_the_finished_result(tmp_path
     """system_plots.Drawing, the run's each_system hook, draws each system's plots as soon as it and
     the reference system are in (here the reference is the last system, so the others wait for it):
     the same PNG bytes as system_figures drawn from the finished result. The first seed's record
-    is kept only over the span its plot shows (the switching plot's first second)."""
+    is kept only over the span its plot shows (the switching plot's first second), and not at all
+    for a system without a damper plot."""
     from orchestrator.study.load import load
     from orchestrator.study.run import run
     from orchestrator.study.seeds import PLOTTED_SPAN
@@ -156,6 +157,8 @@ def test_plots_drawn_as_systems_finish_are_those_of_the_finished_result(tmp_path
     assert sorted(drawing.drawn) == sorted(name for name, _, _ in figures)
     for name, plot, arguments in figures:
         assert drawing.drawn[name] == draw(plot, arguments), name
-    records = {s.spec.name: s.first_record["time"].to_numpy() for s in result.systems}
+    records = {s.spec.name: None if s.first_record is None else s.first_record["time"].to_numpy()
+               for s in result.systems}
     assert records["switchable"][-1] - records["switchable"][0] < PLOTTED_SPAN["Karnopp"]
     assert records["cv"][-1] - records["cv"][0] > 30.0
+    assert records["passive"] is None and records["active"] is None  # no damper plot: nothing kept

@@ -82,9 +82,13 @@ def test_process_pool_gives_the_in_process_results():
     for a, b in zip(serial.systems, pooled.systems):
         assert a.spec.name == b.spec.name
         assert a.metrics == b.metrics and a.per_seed == b.per_seed
-        pd.testing.assert_frame_equal(a.first_record, b.first_record, check_exact=True)
+        if a.first_record is None or b.first_record is None:
+            assert a.first_record is b.first_record, a.spec.name
+        else:
+            pd.testing.assert_frame_equal(a.first_record, b.first_record, check_exact=True)
     pd.testing.assert_frame_equal(serial.sweeps[0].points, pooled.sweeps[0].points, check_exact=True)
     assert set(seeds.PLOT_VARIABLES["ClippedOptimal"]) <= set(serial.systems[1].first_record.columns)
+    assert serial.systems[0].first_record is None  # the passive car has no damper plot: nothing is kept
 
 
 # ------------------------------------------------------------ sweeps and claims

@@ -25,7 +25,7 @@ class SystemResult:
     frequency: np.ndarray                  # Hz, grid of the spectra below: the plotted bins (seeds.plotted)
     spectra: dict[str, np.ndarray]         # "ACC": weighted body acc (m/s^2)^2/Hz, "DTL": tyre load kN^2/Hz
     exact_spectra: dict[str, np.ndarray] | None
-    first_record: pd.DataFrame             # the recorded time histories of the first seed
+    first_record: pd.DataFrame | None      # the first seed's time histories that the report uses (seeds._kept_record)
     batch_ms: dict[str, np.ndarray] | None = None  # criterion -> band mean square of every batch, seed by seed
     unstable: complex | None = None        # a linear system whose closed loop is unstable: its rightmost
 

@@ -102,13 +102,16 @@ def _analyse_end(spec: SystemSpec, frame: pd.DataFrame, end: str, scenario: Scen
                       record=_kept_record(frame, spec, scenario) if keep else None)
 
 
-def _kept_record(frame: pd.DataFrame, spec: SystemSpec, scenario: Scenario) -> pd.DataFrame:
+def _kept_record(frame: pd.DataFrame, spec: SystemSpec, scenario: Scenario) -> pd.DataFrame | None:
     """The time histories the report uses: every one for timeseries.csv, else the time and the
-    variables of the controller's plot over the span it shows (the rest would only travel back
-    and stay in memory)."""
+    variables of the controller's plot over the span it shows, None without a plot (the rest
+    would only travel back and stay in memory)."""
     if scenario.timeseries:
         return frame
-    kept = frame[["time", *(v for v in PLOT_VARIABLES.get(spec.controller, ()) if v in frame.columns)]]
+    plotted_variables = [v for v in PLOT_VARIABLES.get(spec.controller, ()) if v in frame.columns]
+    if not plotted_variables:
+        return None
+    kept = frame[["time", *plotted_variables]]
     span = PLOTTED_SPAN.get(spec.controller)
     return kept if span is None else kept[kept["time"] < kept["time"].iloc[0] + span]
 

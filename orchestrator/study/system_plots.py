@@ -70,6 +70,9 @@ class Drawing:
                                           *_damper_figures(system)]:
                 self.drawn[name] = draw(plot, arguments)
         self._waiting = []
+        # what is alive now (modules, matplotlib's caches, the results) lives to the end of the run: the
+        # collection each later plot ends with need not scan it (a full one: ~75 ms of the ~300 of a plot)
+        gc.freeze()
 
 
 def _psd_figure(system: SystemResult, scenario: Scenario, reference: SystemResult | None) -> tuple:
@@ -80,7 +83,8 @@ def _psd_figure(system: SystemResult, scenario: Scenario, reference: SystemResul
 
 def _damper_figures(system: SystemResult) -> list[tuple]:
     controller = system.spec.controller
-    if controller in DAMPER_PLOTS and set(PLOT_VARIABLES[controller]) <= set(system.first_record.columns):
+    record = system.first_record
+    if controller in DAMPER_PLOTS and record is not None and set(PLOT_VARIABLES[controller]) <= set(record.columns):
         prefix, plot = DAMPER_PLOTS[controller]
         return [(f"{prefix}_{system.spec.name}.png", plot, {"system": system})]
     return []
