@@ -263,8 +263,8 @@ def _run(args) -> int:
         from orchestrator.study.run import run
         from orchestrator.study.system_plots import Drawing
 
-        drawing = Drawing(loaded)  # here, while the workers simulate: they need no matplotlib
-        result = run(loaded, executor, each_system=drawing)
+        with Drawing(loaded) as drawing:  # here, while the workers simulate: they need no matplotlib
+            result = run(loaded, executor, each_system=drawing)
     files = document.write(result, out, drawn=drawing.drawn)
     if say:
         say(f"wrote {out}/: {', '.join(files)}")

@@ -151,8 +151,8 @@ def test_plots_drawn_as_systems_finish_are_those_of_the_finished_result(tmp_path
     path = tmp_path / "tiny.toml"
     path.write_text(TINY.replace('reference = "passive"', 'reference = "active"'))
     scenario = load(path)
-    drawing = Drawing(scenario)
-    result = run(scenario, each_system=drawing)
+    with Drawing(scenario) as drawing:
+        result = run(scenario, each_system=drawing)
     figures = system_figures(result)
     assert sorted(drawing.drawn) == sorted(name for name, _, _ in figures)
     for name, plot, arguments in figures:

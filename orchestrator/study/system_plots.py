@@ -48,28 +48,45 @@ def system_figures(result: StudyResult) -> list[tuple[str, Callable, dict]]:
 
 class Drawing:
     """Each system's plots drawn in this process as soon as its result and the reference system's
-    are in (study.run's each_system), so that they are drawn while the workers simulate the other
-    systems and the workers never load matplotlib. `drawn`: PNG bytes by file name, for
-    document.write."""
+    are in (study.run's each_system), on a thread of their own: drawn while the workers simulate
+    the other systems and run the sweeps, and the workers never load matplotlib. Used as a context
+    manager around the run, whose end waits for the last plot (a failed plot raises there);
+    `drawn`: PNG bytes by file name, for document.write. Meant for a process that ends with its
+    run (the command line): it exempts what is alive after each plot from later collections."""
 
     def __init__(self, scenario: Scenario):
+        from concurrent.futures import ThreadPoolExecutor
+
         names = {name for spec in scenario.systems for name in spec.result_names}
         self.drawn: dict[str, bytes] = {}
         self._scenario = scenario
         self._reference_name = scenario.reference if scenario.reference in names else None
         self._reference: SystemResult | None = None
         self._waiting: list[SystemResult] = []  # until the reference is in
+        self._thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="plots")
+        self._jobs = []
+
+    def __enter__(self) -> "Drawing":
+        return self
+
+    def __exit__(self, exc_type, *_) -> None:
+        self._thread.shutdown(wait=exc_type is None, cancel_futures=exc_type is not None)
+        if exc_type is None:
+            for job in self._jobs:
+                job.result()  # a plot that failed raises its error here
 
     def __call__(self, systems: list[SystemResult]) -> None:
         self._waiting += systems
         self._reference = next((s for s in systems if s.spec.name == self._reference_name), self._reference)
         if self._reference_name is not None and self._reference is None:
             return
-        for system in self._waiting:
-            for name, plot, arguments in [_psd_figure(system, self._scenario, self._reference),
-                                          *_damper_figures(system)]:
-                self.drawn[name] = draw(plot, arguments)
+        self._jobs.append(self._thread.submit(self._draw, self._waiting, self._reference))
         self._waiting = []
+
+    def _draw(self, systems: list[SystemResult], reference: SystemResult | None) -> None:
+        for system in systems:
+            for name, plot, arguments in [_psd_figure(system, self._scenario, reference), *_damper_figures(system)]:
+                self.drawn[name] = draw(plot, arguments)
         # what is alive now (modules, matplotlib's caches, the results) lives to the end of the run: the
         # collection each later plot ends with need not scan it (a full one: ~75 ms of the ~300 of a plot)
         gc.freeze()
