@@ -245,24 +245,39 @@ static void road_twiddle(const double *c, size_t n, size_t m, double *wr, double
     }
 }
 
-/* One radix-2 stage with butterflies of span len on points [from, to). */
+/* Butterflies a + k, b + k for k < m, with twiddles w[k]: contiguous, so the compiler vectorises them
+   (each lane the same IEEE operations as one butterfly alone). */
+static void road_butterflies(double *restrict ra, double *restrict ia, double *restrict rb, double *restrict ib,
+                             const double *restrict wr, const double *restrict wi, size_t m)
+{
+    size_t k;
+    for (k = 0; k < m; k++) {
+        const double tr = rb[k] * wr[k] - ib[k] * wi[k];
+        const double ti = rb[k] * wi[k] + ib[k] * wr[k];
+        rb[k] = ra[k] - tr;
+        ib[k] = ia[k] - ti;
+        ra[k] += tr;
+        ia[k] += ti;
+    }
+}
+
+/*
+ * One radix-2 stage with butterflies of span len on points [from, to). The twiddles of a run of
+ * up to ROAD_TWIDDLE_RUN butterflies are looked up once into wr, wi (that many each), then
+ * applied to every group of the stage.
+ */
+#define ROAD_TWIDDLE_RUN 1024
 static void road_fft_stage(double *re, double *im, size_t n, const double *cos_table,
-                           size_t from, size_t to, size_t len)
+                           size_t from, size_t to, size_t len, double *wr, double *wi)
 {
     const size_t half = len >> 1, stride = n / len;
-    size_t i, k;
-    for (i = from; i < to; i += len) {
-        for (k = 0; k < half; k++) {
-            const size_t a = i + k, b = a + half;
-            double wr, wi, tr, ti;
-            road_twiddle(cos_table, n, k * stride, &wr, &wi);
-            tr = re[b] * wr - im[b] * wi;
-            ti = re[b] * wi + im[b] * wr;
-            re[b] = re[a] - tr;
-            im[b] = im[a] - ti;
-            re[a] += tr;
-            im[a] += ti;
-        }
+    size_t i, k, k0;
+    for (k0 = 0; k0 < half; k0 += ROAD_TWIDDLE_RUN) {
+        const size_t m = half - k0 < ROAD_TWIDDLE_RUN ? half - k0 : ROAD_TWIDDLE_RUN;
+        for (k = 0; k < m; k++)
+            road_twiddle(cos_table, n, (k0 + k) * stride, &wr[k], &wi[k]);
+        for (i = from + k0; i < to; i += len)
+            road_butterflies(re + i, im + i, re + i + half, im + i + half, wr, wi, m);
     }
 }
 
@@ -270,12 +285,14 @@ static void road_fft_stage(double *re, double *im, size_t n, const double *cos_t
  * In-place unscaled inverse DFT of n = 2^m >= 4 points in split form:
  * x_j = sum_k X_k exp(+2 pi i j k / n). Iterative radix-2, decimation in time.
  * Stages up to span ROAD_FFT_BLOCK run block by block while the block is in cache;
- * only the wider stages stream through the whole arrays.
+ * only the wider stages stream through the whole arrays. `twiddles`: scratch of
+ * 2 ROAD_TWIDDLE_RUN doubles.
  */
 #define ROAD_FFT_BLOCK 4096
-static void road_ifft(double *re, double *im, size_t n, const double *cos_table)
+static void road_ifft(double *re, double *im, size_t n, const double *cos_table, double *twiddles)
 {
     const size_t block = n < ROAD_FFT_BLOCK ? n : ROAD_FFT_BLOCK;
+    double *wr = twiddles, *wi = twiddles + ROAD_TWIDDLE_RUN;
     size_t i, j, len;
     for (i = 1, j = 0; i < n; i++) { /* bit-reversal permutation */
         size_t bit = n >> 1;
@@ -293,9 +310,9 @@ static void road_ifft(double *re, double *im, size_t n, const double *cos_table)
     }
     for (i = 0; i < n; i += block)
         for (len = 2; len <= block; len <<= 1)
-            road_fft_stage(re, im, n, cos_table, i, i + block, len);
+            road_fft_stage(re, im, n, cos_table, i, i + block, len, wr, wi);
     for (len = 2 * block; len <= n; len <<= 1)
-        road_fft_stage(re, im, n, cos_table, 0, n, len);
+        road_fft_stage(re, im, n, cos_table, 0, n, len, wr, wi);
 }
 
 /* ---------------------------------------------------------------- generate */
@@ -326,8 +343,8 @@ ROAD_API int road_generate(const RoadSpec *spec, const RoadAllocator *a, RoadPro
     p->h = (double *)road_calloc(a, n, sizeof(double));
     p->dh = (double *)road_calloc(a, n, sizeof(double));
     p->d2h = (double *)road_calloc(a, n, sizeof(double));
-    /* imaginary part of the h'' transform, then the cosine table */
-    scratch = (double *)road_calloc(a, n + n / 4 + 1, sizeof(double));
+    /* imaginary part of the h'' transform, then the cosine table, then the FFT's twiddles */
+    scratch = (double *)road_calloc(a, n + n / 4 + 1 + 2 * ROAD_TWIDDLE_RUN, sizeof(double));
     if (!p->h || !p->dh || !p->d2h || !scratch) {
         road_dealloc(a, scratch);
         road_free(p, a);
@@ -373,8 +390,8 @@ ROAD_API int road_generate(const RoadSpec *spec, const RoadAllocator *a, RoadPro
         scratch[k] = -w * w * xi;
     }
     road_cos_table(scratch + n, n);
-    road_ifft(p->h, p->dh, n, scratch + n);
-    road_ifft(p->d2h, scratch, n, scratch + n);
+    road_ifft(p->h, p->dh, n, scratch + n, scratch + n + n / 4 + 1);
+    road_ifft(p->d2h, scratch, n, scratch + n, scratch + n + n / 4 + 1);
     road_dealloc(a, scratch);
     *out = p;
     return ROAD_OK;
