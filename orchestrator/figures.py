@@ -7,7 +7,7 @@ user's backend (and pyplot's list of open figures) alone; nothing needs closing.
 
 from __future__ import annotations
 
-__all__ = ["new_figure"]
+__all__ = ["new_figure", "fixed_figure"]
 
 
 def new_figure(**kwargs):
@@ -17,4 +17,13 @@ def new_figure(**kwargs):
 
     figure = Figure(**kwargs)
     FigureCanvasAgg(figure)
+    return figure
+
+
+def fixed_figure(figsize, **margins):
+    """A new_figure whose axes sit at fixed margins (fractions of its size, as
+    ``Figure.subplots_adjust`` takes them), for a plot whose labels are of known length:
+    constrained layout would draw the figure a second time to measure it, most of a plot's cost."""
+    figure = new_figure(figsize=figsize)
+    figure.subplots_adjust(**margins)
     return figure

@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 
 from orchestrator.errors import ConfigError, EnvironmentFault
-from orchestrator.figures import new_figure
+from orchestrator.figures import fixed_figure, new_figure
 from orchestrator.files import replaced_whole
 
 __all__ = ["plot_acc_dtl", "acc_dtl_figure", "fig92"]
@@ -36,7 +36,7 @@ def plot_acc_dtl(ax, points: pd.DataFrame, curves: pd.DataFrame) -> None:
 
 def acc_dtl_figure(points: pd.DataFrame, curves: pd.DataFrame, title: str, path) -> None:
     """plot_acc_dtl on a figure of its own under `title`, written to `path` (a file or a binary stream) as PNG."""
-    fig = new_figure(figsize=(7.5, 5.5), constrained_layout=True)
+    fig = fixed_figure((7.5, 5.5), left=0.1, right=0.98, bottom=0.09, top=0.94)
     ax = fig.subplots()
     plot_acc_dtl(ax, points, curves)
     ax.set_title(title, fontsize=9)

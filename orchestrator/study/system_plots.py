@@ -14,7 +14,7 @@ from typing import IO, Callable
 import numpy as np
 
 from orchestrator.analysis import linear
-from orchestrator.figures import new_figure
+from orchestrator.figures import fixed_figure
 from orchestrator.study.seeds import PLOT_VARIABLES, PLOTTED_MARGIN, PLOTTED_SPAN, plotted
 from orchestrator.study.results import StudyResult, SystemResult
 from orchestrator.study.spec import UNITS, Scenario
@@ -22,15 +22,6 @@ from orchestrator.study.spec import UNITS, Scenario
 __all__ = ["system_figures", "Drawing", "draw", "plot_psd", "SCATTER_POINTS"]
 
 SCATTER_POINTS = 20000  # most points a force-velocity scatter draws
-
-
-def _figure(figsize, **margins):
-    """A figure whose axes sit at fixed margins (fractions of its size), laid out for these plots'
-    labels: constrained layout would draw each figure a second time to measure it, most of a
-    plot's cost, for the same result on labels whose length is known."""
-    fig = new_figure(figsize=figsize)
-    fig.subplots_adjust(**margins)
-    return fig
 
 
 def system_figures(result: StudyResult) -> list[tuple[str, Callable, dict]]:
@@ -124,7 +115,7 @@ def plot_psd(system: SystemResult, scenario: Scenario, path: Path | IO[bytes], r
     f = system.frequency
     shown = plotted(f, (lo, hi))
     seeds = len(scenario.simulation.seeds)
-    fig = _figure((11, 4.2), left=0.065, right=0.99, bottom=0.11, top=0.87, wspace=0.17)
+    fig = fixed_figure((11, 4.2), left=0.065, right=0.99, bottom=0.11, top=0.87, wspace=0.17)
     axes = fig.subplots(1, 2)
     panels = [("ACC", f"weighted body acceleration ({scenario.analysis.weighting}), (m/s$^2$)$^2$/Hz"),
               ("DTL", "dynamic tyre load, kN$^2$/Hz")]
@@ -160,7 +151,7 @@ def _plot_force_velocity(system: SystemResult, path: Path | IO[bytes]) -> None:
     frame, car = system.first_record, system.spec.vehicle_values
     v, force = frame["car.suspension_velocity"].to_numpy(), frame["car.damper_force"].to_numpy() / 1e3
     stride = max(1, len(v) // SCATTER_POINTS)  # drawing more points than the figure resolves only costs time
-    fig = _figure((6.5, 4.8), left=0.11, right=0.98, bottom=0.1, top=0.93)
+    fig = fixed_figure((6.5, 4.8), left=0.11, right=0.98, bottom=0.1, top=0.93)
     ax = fig.subplots()
     ax.scatter(v[::stride], force[::stride], s=1, alpha=0.3, lw=0, rasterized=True,
                label="first seed, every communication step" if stride == 1 else f"first seed, every {stride}th step")
@@ -185,7 +176,7 @@ def _plot_switching(system: SystemResult, path: Path | IO[bytes]) -> None:
     frame = frame[frame["time"] < frame["time"].iloc[0] + PLOTTED_SPAN["Karnopp"]]  # as kept, unless timeseries.csv keeps all
     t = frame["time"].to_numpy()
     body, wheel = frame["car.body_velocity"].to_numpy(), frame["car.wheel_velocity"].to_numpy()
-    fig = _figure((8, 5.5), left=0.09, right=0.98, bottom=0.09, top=0.94, hspace=0.08)
+    fig = fixed_figure((8, 5.5), left=0.09, right=0.98, bottom=0.09, top=0.94, hspace=0.08)
     (top, bottom) = fig.subplots(2, 1, sharex=True)
     top.plot(t, body, lw=1.0, label="body velocity z2'")
     top.plot(t, body - wheel, lw=1.0, label="relative velocity z2' - z1'")
