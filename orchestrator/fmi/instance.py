@@ -14,6 +14,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
 from orchestrator.errors import SimulationError
+from orchestrator.fmi import libraries
 from orchestrator.fmi.value_kinds import C_TYPE
 
 STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
@@ -23,12 +24,14 @@ SET = {kind: f"fmi2Set{kind}" for kind in C_TYPE}
 
 
 class FmuInstance:
-    """Instantiate `md` (an fmpy ModelDescription) from its unzipped folder."""
+    """Instantiate `md` (an fmpy ModelDescription) from its unzipped folder, or in `library`, a
+    loaded library of orchestrator.fmi.libraries, which `free` returns there."""
 
-    def __init__(self, name: str, md, unzipdir: str, logging_on: bool = False, guid: str | None = None):
+    def __init__(self, name: str, md, unzipdir: str | None = None, logging_on: bool = False,
+                 guid: str | None = None, library: FMU2Slave | None = None):
         self.name = name
         self.md = md
-        self.unzipdir = unzipdir
+        self.unzipdir = library.unzipDirectory if library is not None else unzipdir
         self.fatal = False  # a call returned fmi2Fatal: FMI 2.0 then allows no further call to the FMU
         self.variables = {v.name: v for v in md.modelVariables}
         self.log: list[tuple[int, str]] = []
@@ -37,8 +40,13 @@ class FmuInstance:
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self._on_log)
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self.slave = FMU2Slave(guid=guid or md.guid, unzipDirectory=unzipdir,
-                               modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        self._borrowed = library is not None
+        if self._borrowed:
+            self.slave = library
+            self.slave.guid, self.slave.instanceName = guid or md.guid, name
+        else:
+            self.slave = FMU2Slave(guid=guid or md.guid, unzipDirectory=unzipdir,
+                                   modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         self.call("fmi2Instantiate", self.slave.instantiate, callbacks=self._callbacks, loggingOn=logging_on)
         self.c = self.slave.component
         # fmi2Get<kind> and fmi2Set<kind>, looked up once: the Python master calls them at every step
@@ -97,9 +105,14 @@ class FmuInstance:
                 self.call(f"setting {name}", self.slave.setString, vr, [str(value)])
 
     def free(self) -> None:
-        """Terminate and free the instance (the caller makes no call after fmi2Fatal: see `fatal`)."""
+        """Terminate and free the instance, and unload its library or return it to
+        orchestrator.fmi.libraries (the caller makes no call after fmi2Fatal: see `fatal`)."""
         try:
             self.slave.terminate()
         except Exception:
             pass  # an instance in the Error state cannot terminate; it is freed all the same
-        self.slave.freeInstance()
+        if self._borrowed:
+            self.slave.fmi2FreeInstance(self.c)
+            libraries.returned(self.slave)
+        else:
+            self.slave.freeInstance()

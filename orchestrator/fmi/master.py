@@ -18,9 +18,6 @@ variables in it.
 
 from __future__ import annotations
 
-import os
-import shutil
-import tempfile
 from collections.abc import Callable
 from ctypes import POINTER, byref, c_double, c_int, c_uint
 from dataclasses import dataclass
@@ -28,9 +25,8 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from fmpy import extract
 
-from orchestrator.fmi import native
+from orchestrator.fmi import libraries, native
 from orchestrator.errors import ConfigError, SimulationError
 from orchestrator.fmi.instance import FmuInstance
 from orchestrator.fmi.recording import Recording
@@ -235,15 +231,11 @@ def simulate(system: System, stop_time: float, step: float, record: list[str], s
     lib = native.core() if engine != "python" else None
     if engine == "native" and lib is None:
         raise ConfigError("engine = 'native': the native core could not be built (see the notice above)")
-    workdir = Path(tempfile.mkdtemp(prefix=f"cosim-{os.getpid()}-"))  # the PID: a killed run's are removed later
     instances: dict[str, FmuInstance] = {}
     try:
-        unpacked: dict[Path, str] = {}
         for comp in system.components:
-            fmu = Path(comp.fmu).resolve()
-            if fmu not in unpacked:
-                unpacked[fmu] = extract(str(fmu), unzipdir=str(workdir / f"{len(unpacked)}-{fmu.stem}"))
-            instances[comp.name] = FmuInstance(comp.name, model_description(comp.fmu), unpacked[fmu])
+            md = model_description(comp.fmu)
+            instances[comp.name] = FmuInstance(comp.name, md, library=libraries.library(Path(comp.fmu).resolve(), md))
         plan = _plan(system, instances, order)
         for comp in system.components:
             inst = instances[comp.name]
@@ -266,10 +258,11 @@ def simulate(system: System, stop_time: float, step: float, record: list[str], s
         # after fmi2Fatal no instance of that FMU may be called, not even freed (pythonfmu's
         # FMUs corrupt the interpreter's memory if they are): they are left as they are
         broken = {inst.unzipdir for inst in instances.values() if inst.fatal}
+        for folder in broken:
+            libraries.broken(folder)
         for inst in instances.values():
             if inst.unzipdir not in broken:
                 inst.free()
-        shutil.rmtree(workdir, ignore_errors=True)
 
 
 @dataclass

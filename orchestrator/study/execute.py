@@ -148,6 +148,7 @@ class Executor:
             self._workers.shutdown(wait=True, cancel_futures=True)
             self._workers = None
             shutil.rmtree(self._marks, ignore_errors=True)
+            remove_leftovers()  # the ended workers' folders (their unpacked FMUs: orchestrator.fmi.libraries)
 
     def start(self) -> None:
         """Start the local worker processes now (nothing to start in process or on Dask), rather
