@@ -25,10 +25,18 @@ static FMU_INLINE void fmu_rk4(FmuInstance *m, double *x, double t, double h, in
     for (int j = 0; j < n; j++) x[j] += h / 6.0 * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j]);
 }
 
+/* Whether every state is finite, tested on the bits: a double is Inf or NaN when its
+   exponent field is all ones, and only then does adding one to that field carry into
+   the sign bit. Integer operations with no branch, which the compiler vectorises. */
 static int fmu_states_finite(const FmuInstance *m) {
-    for (size_t j = 0; j < fmu_the_model()->n_states; j++)
-        if (!isfinite(m->x[j])) return 0;
-    return 1;
+    const uint64_t exponent = 0x7ff0000000000000u, one = 0x0010000000000000u;
+    uint64_t carry = 0;
+    for (size_t j = 0; j < fmu_the_model()->n_states; j++) {
+        uint64_t bits;
+        memcpy(&bits, &m->x[j], sizeof bits);
+        carry |= (bits & exponent) + one;
+    }
+    return !(carry >> 63);
 }
 
 /* The states overflowed inside the step: name an output they reach (the
