@@ -151,10 +151,12 @@ def arguments(instances: list, plan: list, readers: list) -> tuple:
         for g, target in zip(targets, transfer.targets):
             m = len(target.index)
             g.fmu, g.n, g.vrs = position[id(target.instance)], m, target.vrs
-            g.index = (c_int * m)(*target.index)
             g.with_derivatives = int(bool(target.interpolates))
-            g.values, g.derivatives = _untyped((C_TYPE[transfer.kind] * m)()), (c_double * m)()
             g.orders = (c_int * m)(*([1] * m))
+            if target.scaling is None and target.index == list(range(m)):
+                continue  # index NULL: the transfer's first m values go as they are, from its own arrays
+            g.index = (c_int * m)(*target.index)
+            g.values, g.derivatives = _untyped((C_TYPE[transfer.kind] * m)()), (c_double * m)()
             if target.scaling is not None:  # NULL pointers mean identity: values are copied unchanged
                 g.factor, g.offset = (c_double * m)(*target.scaling[0]), (c_double * m)(*target.scaling[1])
         t.fmu, t.kind, t.n, t.vrs = position[id(transfer.source)], KIND_CODES[transfer.kind], n, transfer.vrs

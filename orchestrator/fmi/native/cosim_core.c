@@ -34,15 +34,17 @@ typedef struct {
 enum { KIND_REAL, KIND_INTEGER, KIND_BOOLEAN };
 
 /* Inputs of one FMU fed from one transfer: values[index[j]] goes to vrs[j],
-   as factor[j] * value + offset[j] when factor is not NULL (Real only). */
+   as factor[j] * value + offset[j] when factor is not NULL (Real only). index
+   NULL: the inputs take the transfer's first n values unchanged, passed to the
+   FMU from the transfer's own arrays (no scratch, no copy). */
 typedef struct {
     int fmu;
     int n;
     const fmi2ValueReference *vrs;
     const int *index;
     int with_derivatives;
-    void *values;        /* scratch, n of the transfer's kind */
-    double *derivatives; /* scratch, n */
+    void *values;        /* scratch, n of the transfer's kind (NULL with index NULL) */
+    double *derivatives; /* scratch, n (NULL with index NULL) */
     const int *orders;   /* n ones */
     const double *factor; /* NULL: identity */
     const double *offset;
@@ -119,31 +121,41 @@ static int read_outputs(const CoreFmu *fmus, const CoreTransfer *t, int derivati
     return 0;
 }
 
+/* values[index[j]] (scaled) into the target's scratch; derivatives alike, without the offset. */
+static void gather(const CoreTransfer *t, const CoreTarget *g) {
+    if (t->kind == KIND_REAL) {
+        const double *from = t->values;
+        double *to = g->values;
+        if (g->factor) /* tested once per target, not per value */
+            for (int i = 0; i < g->n; i++) to[i] = g->factor[i] * from[g->index[i]] + g->offset[i];
+        else
+            for (int i = 0; i < g->n; i++) to[i] = from[g->index[i]];
+    } else { /* fmi2Integer and fmi2Boolean are both int */
+        const int *from = t->values;
+        int *to = g->values;
+        for (int i = 0; i < g->n; i++) to[i] = from[g->index[i]];
+    }
+}
+
+static void gather_derivatives(const CoreTransfer *t, const CoreTarget *g) {
+    if (g->factor)
+        for (int i = 0; i < g->n; i++) g->derivatives[i] = g->factor[i] * t->derivatives[g->index[i]];
+    else
+        for (int i = 0; i < g->n; i++) g->derivatives[i] = t->derivatives[g->index[i]];
+}
+
 static int write_inputs(const CoreFmu *fmus, const CoreTransfer *t, int derivatives, long k, CoreFailure *f) {
     for (int j = 0; j < t->n_targets; j++) {
         const CoreTarget *g = &t->targets[j];
         const CoreFmu *dst = &fmus[g->fmu];
         fmi2Status s;
-        if (t->kind == KIND_REAL) {
-            const double *from = t->values;
-            double *to = g->values;
-            if (g->factor) /* tested once per target, not per value */
-                for (int i = 0; i < g->n; i++) to[i] = g->factor[i] * from[g->index[i]] + g->offset[i];
-            else
-                for (int i = 0; i < g->n; i++) to[i] = from[g->index[i]];
-        } else { /* fmi2Integer and fmi2Boolean are both int */
-            const int *from = t->values;
-            int *to = g->values;
-            for (int i = 0; i < g->n; i++) to[i] = from[g->index[i]];
-        }
-        s = set_values(dst, t->kind, g->vrs, g->n, g->values);
+        if (g->index) gather(t, g);
+        s = set_values(dst, t->kind, g->vrs, g->n, g->index ? g->values : t->values);
         if (s > fmi2Warning) return failed(f, k, g->fmu, SET_CALL[t->kind], s);
         if (derivatives && g->with_derivatives) {
-            if (g->factor)
-                for (int i = 0; i < g->n; i++) g->derivatives[i] = g->factor[i] * t->derivatives[g->index[i]];
-            else
-                for (int i = 0; i < g->n; i++) g->derivatives[i] = t->derivatives[g->index[i]];
-            s = dst->set_input_derivatives(dst->component, g->vrs, (size_t)g->n, g->orders, g->derivatives);
+            if (g->index) gather_derivatives(t, g);
+            s = dst->set_input_derivatives(dst->component, g->vrs, (size_t)g->n, g->orders,
+                                           g->index ? g->derivatives : t->derivatives);
             if (s > fmi2Warning) return failed(f, k, g->fmu, CALL_SET_DERIVATIVES, s);
         }
     }
