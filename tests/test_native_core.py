@@ -60,6 +60,39 @@ def test_the_adaptive_setting_is_recorded_alike_in_both_engines(mode):
     np.testing.assert_array_equal(a["ctrl.damping_demand"], coefficient[setting])
 
 
+def scaled_controller_inputs(system: System, which: set[str]) -> System:
+    """The system with the connections into ctrl in `which` (by source) scaled by 2 and offset by 1."""
+    return System(system.components, [Connection(c.source, c.target, factor=2.0, offset=1.0)
+                                      if c.target.startswith("ctrl.") and c.source in which else c
+                                      for c in system.connections])
+
+
+def test_sets_to_one_fmu_with_no_read_of_it_between_are_one_call(monkeypatch):
+    """StateFeedback's inputs come from the road (its height) and from the car, read after the road:
+    with no read of the controller between them they are set by one fmi2SetReal per point (and at
+    the initialisation), in either engine with the same results; scaled inputs join scaled ones
+    only, so that an identity input still passes bit for bit."""
+    from orchestrator.fmi.instance import FmuInstance
+    sets = []
+    set_array = FmuInstance.set_array
+
+    def counted(self, kind, vrs, values):
+        sets.append((self.name, len(vrs)))
+        set_array(self, kind, vrs, values)
+
+    monkeypatch.setattr(FmuInstance, "set_array", counted)
+    car = {"car.suspension_deflection", "car.body_road_displacement", "car.wheel_velocity", "car.body_velocity"}
+    points = 1 + 11  # the initialisation, then the 11 points of 10 steps
+    for scaled, calls in ((set(), [5]), (car | {"road.front_height"}, [5]), (car, [1, 4])):
+        system = scaled_controller_inputs(SYSTEMS["active"](), scaled)
+        sets.clear()
+        simulate(system, 0.01, 1e-3, RECORD, engine="python")
+        assert [n for name, n in sets if name == "ctrl"] == calls * points
+        for mode in ("ordered", "jacobi"):
+            kwargs = dict(stop_time=1.0, step=1e-3, record=RECORD, mode=mode)
+            assert simulate(system, engine="python", **kwargs).equals(simulate(system, engine="native", **kwargs))
+
+
 def test_native_core_without_input_derivatives_equals_the_python_master():
     kwargs = dict(stop_time=1.0, step=2e-3, record=RECORD, input_derivatives=False)
     assert simulate(SYSTEMS["passive"](), engine="python", **kwargs).equals(

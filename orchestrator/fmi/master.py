@@ -6,8 +6,10 @@ fmi2Get/Set functions of its kind) in the order the FMUs' declared
 dependencies (ModelStructure) give, so an output that depends directly on an
 input sees the value set at the same instant: a controller's force reaches
 the plant with no hidden one-step delay. Where the source FMU provides output derivatives and the
-target can interpolate inputs, the derivatives are passed on. Then the
-variables of the Recording are recorded and every FMU steps.
+target can interpolate inputs, the derivatives are passed on. Two sets of
+inputs of one kind of one FMU with no read of that FMU between them are made
+as one call (_calls). Then the variables of the Recording are recorded and
+every FMU steps.
 
 `mode="jacobi"` is the plain scheme other masters use: every input is taken
 from the outputs as they were before any input was set at this point.
@@ -53,20 +55,8 @@ def _refs(values) -> "c_uint * n":
 
 
 @dataclass
-class _Target:
-    """The inputs of one instance fed by a transfer: values[index[j]] goes to vrs[j],
-    as factor[j] * value + offset[j] where `scaling` = (factor, offset) is given (Real only)."""
-
-    instance: FmuInstance
-    vrs: object              # c_uint array
-    index: list
-    interpolates: bool       # pass output derivatives on
-    scaling: tuple | None
-
-
-@dataclass
 class _Transfer:
-    """Read some outputs of one kind of one instance and pass them to connected inputs."""
+    """Read some outputs of one kind of one instance (with their derivatives where they are passed on)."""
 
     source: FmuInstance
     kind: str                # of value_kinds.KIND: which fmi2Get/Set functions carry them
@@ -74,7 +64,32 @@ class _Transfer:
     values: object           # array of the kind's C type they are read into
     orders: object | None    # derivative orders (all 1) when derivatives are passed
     derivatives: object | None
-    targets: list            # of _Target
+
+
+@dataclass
+class _Write:
+    """Set some inputs of one kind of one instance: vrs[j] takes sources[j].values[index[j]],
+    as factor[j] * value + offset[j] where `scaling` = (factor, offset) is given (Real only),
+    and its derivative where the input interpolates."""
+
+    instance: FmuInstance
+    kind: str
+    vrs: object              # c_uint array
+    sources: list            # of _Transfer, one per input
+    index: list
+    interpolates: bool       # pass output derivatives on
+    scaling: tuple | None
+
+    def joined(self, later: _Write) -> _Write:
+        """This write and a later one to the same instance as one call."""
+        scaling = None if self.scaling is None else tuple(a + b for a, b in zip(self.scaling, later.scaling))
+        return _Write(self.instance, self.kind, _refs([*self.vrs, *later.vrs]), self.sources + later.sources,
+                      self.index + later.index, self.interpolates, scaling)
+
+    def joins(self, later: _Write) -> bool:
+        # identity and scaled inputs stay apart: an identity input is copied bit for bit, 1 * v + 0 is not (-0.0)
+        return (later.instance is self.instance and later.kind == self.kind and later.interpolates == self.interpolates
+                and (later.scaling is None) == (self.scaling is None))
 
 
 def _direct_dependencies(md) -> dict[str, set[str] | None]:
@@ -122,8 +137,9 @@ def transfer_order(system: System) -> list[str]:
     return order
 
 
-def _plan(system: System, instances: dict[str, FmuInstance], order: list[str]) -> list[_Transfer]:
-    """Group the ordered sources into transfers: consecutive outputs of one kind of one instance are read together."""
+def _plan(system: System, instances: dict[str, FmuInstance], order: list[str]) -> list[tuple[_Transfer, list[_Write]]]:
+    """Group the ordered sources into transfers (consecutive outputs of one kind of one instance are read
+    together), each with the writes of the inputs it feeds, one per target instance."""
     groups: list[tuple[str, str, list[str]]] = []
     for src in order:
         comp, var = split_name(src)
@@ -136,6 +152,11 @@ def _plan(system: System, instances: dict[str, FmuInstance], order: list[str]) -
     for comp, kind, names in groups:
         inst = instances[comp]
         vrs = [inst.variables[n].valueReference for n in names]
+        with_derivatives = kind == "Real" and inst.output_derivative_order >= 1
+        transfer = _Transfer(
+            source=inst, kind=kind, vrs=_refs(vrs), values=(C_TYPE[kind] * len(vrs))(),
+            orders=(c_int * len(vrs))(*([1] * len(vrs))) if with_derivatives else None,
+            derivatives=(c_double * len(vrs))() if with_derivatives else None)
         targets: dict[str, tuple[list[int], list[int], list[float], list[float]]] = {}
         for k, n in enumerate(names):
             for conn in system.connections:
@@ -146,16 +167,36 @@ def _plan(system: System, instances: dict[str, FmuInstance], order: list[str]) -
                     idx.append(k)
                     factor.append(conn.factor)
                     offset.append(conn.offset)
-        with_derivatives = kind == "Real" and inst.output_derivative_order >= 1
-        plan.append(_Transfer(
-            source=inst, kind=kind, vrs=_refs(vrs), values=(C_TYPE[kind] * len(vrs))(),
-            orders=(c_int * len(vrs))(*([1] * len(vrs))) if with_derivatives else None,
-            derivatives=(c_double * len(vrs))() if with_derivatives else None,
-            targets=[_Target(instances[t], _refs(refs), idx, with_derivatives and instances[t].can_interpolate,
-                             # identity connections keep the plain copy, so their values pass bit-for-bit
-                             None if all(f == 1.0 and o == 0.0 for f, o in zip(factor, offset)) else (factor, offset))
-                     for t, (refs, idx, factor, offset) in targets.items()]))
+        plan.append((transfer, [
+            _Write(instances[t], kind, _refs(refs), [transfer] * len(refs), idx,
+                   with_derivatives and instances[t].can_interpolate,
+                   # identity connections keep the plain copy, so their values pass bit-for-bit
+                   None if all(f == 1.0 and o == 0.0 for f, o in zip(factor, offset)) else (factor, offset))
+            for t, (refs, idx, factor, offset) in targets.items()]))
     return plan
+
+
+def _calls(plan: list[tuple[_Transfer, list[_Write]]], mode: str) -> list:
+    """The reads (_Transfer) and writes (_Write) of one communication point, in the order they are made:
+    ordered, each transfer read then written on; Jacobi, every read first. A write joins the next
+    write of its kind to the same instance when no read of that instance comes between them (the
+    inputs an FMU holds matter only when it is read or stepped): one fmi2Set call instead of two."""
+    if mode == "ordered":
+        sequence = [call for transfer, writes in plan for call in [transfer, *writes]]
+    else:
+        sequence = [transfer for transfer, _ in plan] + [w for _, writes in plan for w in writes]
+    calls: list = []
+    for call in sequence:
+        if isinstance(call, _Write):
+            for j in range(len(calls) - 1, -1, -1):
+                earlier = calls[j]
+                if isinstance(earlier, _Transfer) and earlier.source is call.instance:
+                    break
+                if isinstance(earlier, _Write) and earlier.joins(call):
+                    call = calls.pop(j).joined(call)
+                    break
+        calls.append(call)
+    return calls
 
 
 def _read(transfer: _Transfer, derivatives: bool) -> None:
@@ -166,34 +207,29 @@ def _read(transfer: _Transfer, derivatives: bool) -> None:
                  len(transfer.values), transfer.orders, transfer.derivatives)
 
 
-def _write(transfer: _Transfer, derivatives: bool) -> None:
-    for g in transfer.targets:
-        m = len(g.index)
-        values = [transfer.values[i] for i in g.index]
-        if g.scaling is not None:
-            factor, offset = g.scaling
-            values = [f * v + o for f, v, o in zip(factor, values, offset)]
-        target = g.instance
-        target.set_array(transfer.kind, g.vrs, _array(transfer.kind, values))
-        if derivatives and g.interpolates:
-            rates = [transfer.derivatives[i] for i in g.index]
-            if g.scaling is not None:
-                rates = [f * d for f, d in zip(g.scaling[0], rates)]
-            target.call("fmi2SetRealInputDerivatives", target.slave.fmi2SetRealInputDerivatives, target.c, g.vrs, m,
-                        (c_int * m)(*([1] * m)), _array("Real", rates))
+def _write(write: _Write, derivatives: bool) -> None:
+    m = len(write.vrs)
+    values = [t.values[i] for t, i in zip(write.sources, write.index)]
+    if write.scaling is not None:
+        factor, offset = write.scaling
+        values = [f * v + o for f, v, o in zip(factor, values, offset)]
+    target = write.instance
+    target.set_array(write.kind, write.vrs, _array(write.kind, values))
+    if derivatives and write.interpolates:
+        rates = [t.derivatives[i] for t, i in zip(write.sources, write.index)]
+        if write.scaling is not None:
+            rates = [f * d for f, d in zip(write.scaling[0], rates)]
+        target.call("fmi2SetRealInputDerivatives", target.slave.fmi2SetRealInputDerivatives, target.c,
+                    write.vrs, m, (c_int * m)(*([1] * m)), _array("Real", rates))
 
 
-def _propagate(plan: list[_Transfer], mode: str, derivatives: bool = True) -> None:
+def _propagate(calls: list, derivatives: bool = True) -> None:
     """Pass outputs to inputs; output derivatives only exist after initialisation."""
-    if mode == "ordered":
-        for transfer in plan:
-            _read(transfer, derivatives)
-            _write(transfer, derivatives)
-    else:  # jacobi: every output as it was before any input changed
-        for transfer in plan:
-            _read(transfer, derivatives)
-        for transfer in plan:
-            _write(transfer, derivatives)
+    for call in calls:
+        if isinstance(call, _Transfer):
+            _read(call, derivatives)
+        else:
+            _write(call, derivatives)
 
 
 ENGINES = ("auto", "native", "python")
@@ -252,11 +288,11 @@ def simulate(system: System, stop_time: float, step: float, record: list[str], s
             inst.set_values(comp.parameters)
         for inst in instances.values():
             inst.call("fmi2EnterInitializationMode", inst.slave.enterInitializationMode)
-        _propagate(plan, "ordered", derivatives=False)  # initial values flow in dependency order in either mode
+        _propagate(_calls(plan, "ordered"), derivatives=False)  # initial values flow in dependency order in either mode
         for inst in instances.values():
             inst.call("fmi2ExitInitializationMode", inst.slave.exitInitializationMode)
-        run = _Run(instances, plan, _readers(instances, recording), recording, n_steps, mode, input_derivatives,
-                   progress or (lambda done, total: None))
+        run = _Run(instances, [transfer for transfer, _ in plan], _calls(plan, mode), _readers(instances, recording),
+                   recording, n_steps, input_derivatives, progress or (lambda done, total: None))
         data = run.native(lib) if lib is not None else run.python()
         if np.isnan(data).all(axis=1).any():  # a row no engine wrote (empty_data fills them with NaN)
             raise SimulationError(f"engine '{'native' if lib is not None else 'python'}' returned no data for "
@@ -293,11 +329,11 @@ class _Run:
     """The stepping loop after initialisation, in Python or in the native core."""
 
     instances: dict
-    plan: list
+    transfers: list
+    calls: list              # of one communication point, in order (_calls)
     readers: list
     recording: Recording
     n_steps: int
-    mode: str
     derivatives: bool
     progress: Progress
 
@@ -312,7 +348,7 @@ class _Run:
             t = t0 + k * h
             for inst in self.instances.values():
                 inst.time = t
-            _propagate(self.plan, self.mode, self.derivatives)
+            _propagate(self.calls, self.derivatives)
             if k >= first:
                 row = data[k - first]
                 for r in self.readers:
@@ -329,14 +365,14 @@ class _Run:
     def native(self, lib) -> np.ndarray:
         data = self.recording.empty_data(self.n_steps)
         t0, h, first = self.recording.start_time, self.recording.step, self.recording.first
-        args = native.arguments(list(self.instances.values()), self.plan, self.readers)
+        args = native.arguments(list(self.instances.values()), self.transfers, self.calls, self.readers)
         failure = native.CoreFailure()
         out = data.ctypes.data_as(POINTER(c_double))
         self.progress(0, self.n_steps)
         for k0 in range(0, self.n_steps + 1, self.CHUNK):
             k1 = min(k0 + self.CHUNK, self.n_steps + 1)
-            if lib.cosim_run(*args, int(self.mode == "jacobi"), int(self.derivatives), t0, h, self.n_steps, first,
-                             k0, k1, out, data.shape[1], byref(failure)):
+            if lib.cosim_run(*args, int(self.derivatives), t0, h, self.n_steps, first, k0, k1, out, data.shape[1],
+                             byref(failure)):
                 inst = list(self.instances.values())[failure.fmu]
                 inst.time = t0 + failure.step * h
                 raise inst.failure(native.CALLS[failure.call], failure.status)

@@ -43,16 +43,16 @@ class CoreFmu(Structure):
 KIND_CODES = {"Real": 0, "Integer": 1, "Boolean": 2}
 
 
-class CoreTarget(Structure):
-    _fields_ = [("fmu", c_int), ("n", c_int), ("vrs", POINTER(c_uint)), ("index", POINTER(c_int)),
-                ("with_derivatives", c_int), ("values", c_void_p), ("derivatives", POINTER(c_double)),
-                ("orders", POINTER(c_int)), ("factor", POINTER(c_double)), ("offset", POINTER(c_double))]
-
-
 class CoreTransfer(Structure):
     _fields_ = [("fmu", c_int), ("kind", c_int), ("n", c_int), ("vrs", POINTER(c_uint)), ("values", c_void_p),
-                ("derivatives", POINTER(c_double)), ("orders", POINTER(c_int)), ("n_targets", c_int),
-                ("targets", POINTER(CoreTarget))]
+                ("derivatives", POINTER(c_double)), ("orders", POINTER(c_int))]
+
+
+class CoreWrite(Structure):
+    _fields_ = [("fmu", c_int), ("kind", c_int), ("n", c_int), ("vrs", POINTER(c_uint)), ("whole", c_int),
+                ("source", POINTER(c_int)), ("index", POINTER(c_int)), ("with_derivatives", c_int),
+                ("values", c_void_p), ("derivatives", POINTER(c_double)), ("orders", POINTER(c_int)),
+                ("factor", POINTER(c_double)), ("offset", POINTER(c_double))]
 
 
 class CoreReader(Structure):
@@ -119,9 +119,9 @@ def core():
               file=sys.stderr)
         return None
     lib.cosim_run.restype = c_int
-    lib.cosim_run.argtypes = [POINTER(CoreFmu), c_int, POINTER(CoreTransfer), c_int, POINTER(CoreReader), c_int,
-                              c_int, c_int, c_double, c_double, c_long, c_long, c_long, c_long, POINTER(c_double),
-                              c_int, POINTER(CoreFailure)]
+    lib.cosim_run.argtypes = [POINTER(CoreFmu), c_int, POINTER(CoreTransfer), POINTER(CoreWrite),
+                              POINTER(c_int), c_int, POINTER(CoreReader), c_int, c_int, c_double, c_double, c_long,
+                              c_long, c_long, c_long, POINTER(c_double), c_int, POINTER(CoreFailure)]
     return lib
 
 
@@ -134,39 +134,47 @@ def _untyped(array) -> c_void_p:
     return ctypes.cast(array, c_void_p)
 
 
-def arguments(instances: list, plan: list, readers: list) -> tuple:
-    """The first six arguments of cosim_run for the master's instances, plan and readers.
+def arguments(instances: list, transfers: list, calls: list, readers: list) -> tuple:
+    """The first eight arguments of cosim_run for the master's instances, transfers, calls (the reads
+    and writes of one communication point, in order) and readers.
 
     The ctypes arrays the structures point into are the master's own (and
     arrays made here are referenced by the structures), so they live as long
     as the returned tuple.
     """
     position = {id(inst): k for k, inst in enumerate(instances)}
+    which = {id(transfer): k for k, transfer in enumerate(transfers)}
     fmus = (CoreFmu * len(instances))(*[
         CoreFmu(inst.c, *[_function(inst, name) for name in FUNCTIONS]) for inst in instances])
-    transfers = (CoreTransfer * len(plan))()
-    for t, transfer in zip(transfers, plan):
-        n = len(transfer.values)
-        targets = (CoreTarget * len(transfer.targets))()
-        for g, target in zip(targets, transfer.targets):
-            m = len(target.index)
-            g.fmu, g.n, g.vrs = position[id(target.instance)], m, target.vrs
-            g.with_derivatives = int(bool(target.interpolates))
-            g.orders = (c_int * m)(*([1] * m))
-            if target.scaling is None and target.index == list(range(m)):
-                continue  # index NULL: the transfer's first m values go as they are, from its own arrays
-            g.index = (c_int * m)(*target.index)
-            g.values, g.derivatives = _untyped((C_TYPE[transfer.kind] * m)()), (c_double * m)()
-            if target.scaling is not None:  # NULL pointers mean identity: values are copied unchanged
-                g.factor, g.offset = (c_double * m)(*target.scaling[0]), (c_double * m)(*target.scaling[1])
-        t.fmu, t.kind, t.n, t.vrs = position[id(transfer.source)], KIND_CODES[transfer.kind], n, transfer.vrs
+    reads = (CoreTransfer * len(transfers))()
+    for t, transfer in zip(reads, transfers):
+        t.fmu, t.kind, t.n, t.vrs = position[id(transfer.source)], KIND_CODES[transfer.kind], len(transfer.values), \
+            transfer.vrs
         t.values = _untyped(transfer.values)
         if transfer.derivatives is not None:
             t.derivatives, t.orders = transfer.derivatives, transfer.orders
-        t.n_targets, t.targets = len(transfer.targets), targets
+    writes = [call for call in calls if id(call) not in which]  # a call is a read when it is one of the transfers
+    sets = (CoreWrite * len(writes))()
+    for g, write in zip(sets, writes):
+        m = len(write.index)
+        g.fmu, g.kind, g.n, g.vrs = position[id(write.instance)], KIND_CODES[write.kind], m, write.vrs
+        g.with_derivatives = int(bool(write.interpolates))
+        g.orders = (c_int * m)(*([1] * m))
+        source = [which[id(t)] for t in write.sources]
+        if write.scaling is None and len(set(source)) == 1 and write.index == list(range(m)):
+            g.whole = source[0]  # the first m values of one transfer as they are: set from its own arrays
+            continue
+        g.whole = -1
+        g.source, g.index = (c_int * m)(*source), (c_int * m)(*write.index)
+        g.values, g.derivatives = _untyped((C_TYPE[write.kind] * m)()), (c_double * m)()
+        if write.scaling is not None:  # NULL pointers mean identity: values are copied unchanged
+            g.factor, g.offset = (c_double * m)(*write.scaling[0]), (c_double * m)(*write.scaling[1])
+    # a read is its transfer's number, a write -1 - its number among the writes
+    numbers = iter(range(len(writes)))
+    steps = [which[id(call)] if id(call) in which else -1 - next(numbers) for call in calls]
     records = (CoreReader * len(readers))()
     for r, reader in zip(records, readers):
         r.fmu, r.kind, r.n = position[id(reader.instance)], KIND_CODES[reader.kind], len(reader.columns)
         r.vrs, r.values = reader.vrs, _untyped(reader.values)
         r.columns = (c_int * len(reader.columns))(*reader.columns)
-    return fmus, len(instances), transfers, len(plan), records, len(readers)
+    return fmus, len(instances), reads, sets, (c_int * len(steps))(*steps), len(steps), records, len(readers)

@@ -1,10 +1,10 @@
 /*
  * The master loop of orchestrator.fmi.master in C, for FMUs that Python has
  * already instantiated and initialised. Python builds the plan (which
- * outputs to read, in dependency order, and where they go) and the readers
- * of the recording; this loop runs the same calls in the same order as the
- * Python master, so the results are the same to the last bit, without the
- * interpreter's cost per call.
+ * outputs to read, in dependency order, which inputs to set from them, and
+ * the order of those calls) and the readers of the recording; this loop runs
+ * the same calls in the same order as the Python master, so the results are
+ * the same to the last bit, without the interpreter's cost per call.
  */
 #include <stddef.h>
 #include "fmi2Functions.h"
@@ -33,24 +33,7 @@ typedef struct {
    (native.KIND_CODES): Real as double, Integer and Boolean as int. */
 enum { KIND_REAL, KIND_INTEGER, KIND_BOOLEAN };
 
-/* Inputs of one FMU fed from one transfer: values[index[j]] goes to vrs[j],
-   as factor[j] * value + offset[j] when factor is not NULL (Real only). index
-   NULL: the inputs take the transfer's first n values unchanged, passed to the
-   FMU from the transfer's own arrays (no scratch, no copy). */
-typedef struct {
-    int fmu;
-    int n;
-    const fmi2ValueReference *vrs;
-    const int *index;
-    int with_derivatives;
-    void *values;        /* scratch, n of the transfer's kind (NULL with index NULL) */
-    double *derivatives; /* scratch, n (NULL with index NULL) */
-    const int *orders;   /* n ones */
-    const double *factor; /* NULL: identity */
-    const double *offset;
-} CoreTarget;
-
-/* Outputs of one kind of one FMU read together, and the inputs they feed. */
+/* Outputs of one kind of one FMU read together. */
 typedef struct {
     int fmu;
     int kind;
@@ -59,9 +42,28 @@ typedef struct {
     void *values;
     double *derivatives; /* NULL when the source gives no output derivatives (or they are not Real) */
     const int *orders;
-    int n_targets;
-    const CoreTarget *targets;
 } CoreTransfer;
+
+/* Inputs of one kind of one FMU set by one call: vrs[j] takes the value
+   index[j] of transfer source[j], as factor[j] * value + offset[j] when
+   factor is not NULL (Real only). whole >= 0: the inputs take the first n
+   values of that transfer unchanged, passed to the FMU from its own arrays
+   (no scratch, no copy; source and index NULL). */
+typedef struct {
+    int fmu;
+    int kind;
+    int n;
+    const fmi2ValueReference *vrs;
+    int whole;
+    const int *source;
+    const int *index;
+    int with_derivatives;
+    void *values;        /* scratch, n of the kind (NULL with whole >= 0) */
+    double *derivatives; /* scratch, n (NULL with whole >= 0) */
+    const int *orders;   /* n ones */
+    const double *factor; /* NULL: identity */
+    const double *offset;
+} CoreWrite;
 
 /* Recorded variables of one kind of one FMU: vrs[j] goes to column columns[j]. */
 typedef struct {
@@ -121,58 +123,57 @@ static int read_outputs(const CoreFmu *fmus, const CoreTransfer *t, int derivati
     return 0;
 }
 
-/* values[index[j]] (scaled) into the target's scratch; derivatives alike, without the offset. */
-static void gather(const CoreTransfer *t, const CoreTarget *g) {
-    if (t->kind == KIND_REAL) {
-        const double *from = t->values;
+/* The write's values from the transfers into its scratch (scaled); derivatives alike, without the offset. */
+static void gather(const CoreTransfer *transfers, const CoreWrite *g) {
+    if (g->kind == KIND_REAL) {
         double *to = g->values;
-        if (g->factor) /* tested once per target, not per value */
-            for (int i = 0; i < g->n; i++) to[i] = g->factor[i] * from[g->index[i]] + g->offset[i];
+        if (g->factor) /* tested once per write, not per value */
+            for (int i = 0; i < g->n; i++)
+                to[i] = g->factor[i] * ((const double *)transfers[g->source[i]].values)[g->index[i]] + g->offset[i];
         else
-            for (int i = 0; i < g->n; i++) to[i] = from[g->index[i]];
+            for (int i = 0; i < g->n; i++) to[i] = ((const double *)transfers[g->source[i]].values)[g->index[i]];
     } else { /* fmi2Integer and fmi2Boolean are both int */
-        const int *from = t->values;
         int *to = g->values;
-        for (int i = 0; i < g->n; i++) to[i] = from[g->index[i]];
+        for (int i = 0; i < g->n; i++) to[i] = ((const int *)transfers[g->source[i]].values)[g->index[i]];
     }
 }
 
-static void gather_derivatives(const CoreTransfer *t, const CoreTarget *g) {
+static void gather_derivatives(const CoreTransfer *transfers, const CoreWrite *g) {
     if (g->factor)
-        for (int i = 0; i < g->n; i++) g->derivatives[i] = g->factor[i] * t->derivatives[g->index[i]];
+        for (int i = 0; i < g->n; i++)
+            g->derivatives[i] = g->factor[i] * transfers[g->source[i]].derivatives[g->index[i]];
     else
-        for (int i = 0; i < g->n; i++) g->derivatives[i] = t->derivatives[g->index[i]];
+        for (int i = 0; i < g->n; i++) g->derivatives[i] = transfers[g->source[i]].derivatives[g->index[i]];
 }
 
-static int write_inputs(const CoreFmu *fmus, const CoreTransfer *t, int derivatives, long k, CoreFailure *f) {
-    for (int j = 0; j < t->n_targets; j++) {
-        const CoreTarget *g = &t->targets[j];
-        const CoreFmu *dst = &fmus[g->fmu];
-        fmi2Status s;
-        if (g->index) gather(t, g);
-        s = set_values(dst, t->kind, g->vrs, g->n, g->index ? g->values : t->values);
-        if (s > fmi2Warning) return failed(f, k, g->fmu, SET_CALL[t->kind], s);
-        if (derivatives && g->with_derivatives) {
-            if (g->index) gather_derivatives(t, g);
-            s = dst->set_input_derivatives(dst->component, g->vrs, (size_t)g->n, g->orders,
-                                           g->index ? g->derivatives : t->derivatives);
-            if (s > fmi2Warning) return failed(f, k, g->fmu, CALL_SET_DERIVATIVES, s);
-        }
+static int write_inputs(const CoreFmu *fmus, const CoreTransfer *transfers, const CoreWrite *g, int derivatives,
+                        long k, CoreFailure *f) {
+    const CoreFmu *dst = &fmus[g->fmu];
+    const CoreTransfer *whole = g->whole >= 0 ? &transfers[g->whole] : NULL;
+    fmi2Status s;
+    if (!whole) gather(transfers, g);
+    s = set_values(dst, g->kind, g->vrs, g->n, whole ? whole->values : g->values);
+    if (s > fmi2Warning) return failed(f, k, g->fmu, SET_CALL[g->kind], s);
+    if (derivatives && g->with_derivatives) {
+        if (!whole) gather_derivatives(transfers, g);
+        s = dst->set_input_derivatives(dst->component, g->vrs, (size_t)g->n, g->orders,
+                                       whole ? whole->derivatives : g->derivatives);
+        if (s > fmi2Warning) return failed(f, k, g->fmu, CALL_SET_DERIVATIVES, s);
     }
     return 0;
 }
 
-/* One communication point: outputs to inputs, ordered (read and pass on, one
-   transfer after the other) or Jacobi (read everything first). */
-static int propagate(const CoreFmu *fmus, const CoreTransfer *transfers, int n_transfers, int jacobi,
-                     int derivatives, long k, CoreFailure *f) {
-    for (int j = 0; j < n_transfers; j++) {
-        if (read_outputs(fmus, &transfers[j], derivatives, k, f)) return 1;
-        if (!jacobi && write_inputs(fmus, &transfers[j], derivatives, k, f)) return 1;
+/* One communication point: the reads and writes in the order of `calls`
+   (Python's master._calls): call j >= 0 reads transfer j, call -1 - j makes
+   write j. Ordered or Jacobi is only that order. */
+static int propagate(const CoreFmu *fmus, const CoreTransfer *transfers, const CoreWrite *writes, const int *calls,
+                     int n_calls, int derivatives, long k, CoreFailure *f) {
+    for (int j = 0; j < n_calls; j++) {
+        int c = calls[j];
+        if (c >= 0 ? read_outputs(fmus, &transfers[c], derivatives, k, f)
+                   : write_inputs(fmus, transfers, &writes[-1 - c], derivatives, k, f))
+            return 1;
     }
-    if (jacobi)
-        for (int j = 0; j < n_transfers; j++)
-            if (write_inputs(fmus, &transfers[j], derivatives, k, f)) return 1;
     return 0;
 }
 
@@ -182,13 +183,13 @@ static int propagate(const CoreFmu *fmus, const CoreTransfer *transfers, int n_t
  * (n_columns wide) when k >= first_record, and step every FMU unless k is
  * the last point. Returns 0, or 1 with `failure` filled in.
  */
-CORE_API int cosim_run(const CoreFmu *fmus, int n_fmus, const CoreTransfer *transfers, int n_transfers,
-                       const CoreReader *readers, int n_readers, int jacobi, int derivatives, double t0, double h,
-                       long n_steps, long first_record, long k_begin, long k_end, double *out, int n_columns,
-                       CoreFailure *failure) {
+CORE_API int cosim_run(const CoreFmu *fmus, int n_fmus, const CoreTransfer *transfers, const CoreWrite *writes,
+                       const int *calls, int n_calls, const CoreReader *readers, int n_readers, int derivatives,
+                       double t0, double h, long n_steps, long first_record, long k_begin, long k_end, double *out,
+                       int n_columns, CoreFailure *failure) {
     for (long k = k_begin; k < k_end; k++) {
         double t = t0 + (double)k * h;
-        if (propagate(fmus, transfers, n_transfers, jacobi, derivatives, k, failure)) return 1;
+        if (propagate(fmus, transfers, writes, calls, n_calls, derivatives, k, failure)) return 1;
         if (k >= first_record) {
             double *row = out + (size_t)(k - first_record) * (size_t)n_columns;
             for (int j = 0; j < n_readers; j++) {
