@@ -148,9 +148,8 @@ def arguments(instances: list, transfers: list, calls: list, readers: list) -> t
         CoreFmu(inst.c, *[_function(inst, name) for name in FUNCTIONS]) for inst in instances])
     reads = (CoreTransfer * len(transfers))()
     for t, transfer in zip(reads, transfers):
-        t.fmu, t.kind, t.n, t.vrs = position[id(transfer.source)], KIND_CODES[transfer.kind], len(transfer.values), \
-            transfer.vrs
-        t.values = _untyped(transfer.values)
+        t.fmu, t.kind, t.vrs = position[id(transfer.source)], KIND_CODES[transfer.kind], transfer.vrs
+        t.n, t.values = len(transfer.values), _untyped(transfer.values)
         if transfer.derivatives is not None:
             t.derivatives, t.orders = transfer.derivatives, transfer.orders
     writes = [call for call in calls if id(call) not in which]  # a call is a read when it is one of the transfers
@@ -171,10 +170,10 @@ def arguments(instances: list, transfers: list, calls: list, readers: list) -> t
             g.factor, g.offset = (c_double * m)(*write.scaling[0]), (c_double * m)(*write.scaling[1])
     # a read is its transfer's number, a write -1 - its number among the writes
     numbers = iter(range(len(writes)))
-    steps = [which[id(call)] if id(call) in which else -1 - next(numbers) for call in calls]
+    sequence = [which[id(call)] if id(call) in which else -1 - next(numbers) for call in calls]
     records = (CoreReader * len(readers))()
     for r, reader in zip(records, readers):
         r.fmu, r.kind, r.n = position[id(reader.instance)], KIND_CODES[reader.kind], len(reader.columns)
         r.vrs, r.values = reader.vrs, _untyped(reader.values)
         r.columns = (c_int * len(reader.columns))(*reader.columns)
-    return fmus, len(instances), reads, sets, (c_int * len(steps))(*steps), len(steps), records, len(readers)
+    return fmus, len(instances), reads, sets, (c_int * len(sequence))(*sequence), len(sequence), records, len(readers)
