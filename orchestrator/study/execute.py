@@ -157,7 +157,7 @@ class Executor:
         if self.in_process or self.options.scheduler or self._workers is not None:
             return
         self._start_workers()
-        gc.freeze()
+        gc.freeze()  # the workers' collections then never scan, and so never copy, the pages they inherit
         self._workers.submit(os.getpid)  # a pool forks its workers on its first task
         gc.unfreeze()
 
