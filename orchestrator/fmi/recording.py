@@ -92,7 +92,7 @@ class Recording:
 
     def frame(self, data: np.ndarray) -> pd.DataFrame:
         """The filled array as a DataFrame: `time`, then each column with its type's dtype."""
-        frame = pd.DataFrame(data, columns=list(self.names))
+        frame = pd.DataFrame(data, columns=list(self.names), copy=False)  # data is the frame's alone: no second copy
         for j, type_ in enumerate(self.types):
             if type_ != "Real":
                 frame.isetitem(j, data[:, j].astype(DTYPE[type_]))
