@@ -320,6 +320,7 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
             return fmu_fail(m, "fmi2SetRealInputDerivatives: derivative of '%s' = %g is not finite", v->name,
                             value[k]);
         m->input_derivatives[(size_t)v->slot * FMU_MAX_INPUT_DERIVATIVE_ORDER + (size_t)(order[k] - 1)] = value[k];
+        if (order[k] == 2 && (value[k] != 0.0 || signbit(value[k]))) m->second_order_inputs = 1;
     }
     return fmi2OK;
 }

@@ -8,10 +8,25 @@
 /* Inputs, extrapolated inside a step from the derivatives the master  */
 /* set at the communication point (canInterpolateInputs).              */
 
+/* Without second derivatives the usual first-order extrapolation: t >= m->time, so the
+   second-order term is +0.0, and the sum is the same one without its two multiplications. */
 static double fmu_input(const FmuInstance *m, int slot, double t) {
     const double *d = &m->input_derivatives[(size_t)slot * FMU_MAX_INPUT_DERIVATIVE_ORDER];
     double dt = t - m->time;
+    if (!m->second_order_inputs) return m->r[slot] + dt * (d[0] + 0.0);
     return m->r[slot] + dt * (d[0] + 0.5 * dt * d[1]);
+}
+
+/* Whether an input's second derivative is other than +0.0 (after a state restore). */
+static int fmu_any_second_derivative(const FmuInstance *m) {
+    const FmuModel *md = fmu_the_model();
+    for (size_t k = 0; k < md->n_continuous_inputs; k++) {
+        uint64_t bits;
+        memcpy(&bits, &m->input_derivatives[(size_t)md->continuous_inputs[k] * FMU_MAX_INPUT_DERIVATIVE_ORDER + 1],
+               sizeof bits);
+        if (bits) return 1;
+    }
+    return 0;
 }
 
 /* Only a continuous input can have derivatives (fmi2SetRealInputDerivatives
@@ -22,6 +37,7 @@ static void fmu_clear_input_derivatives(FmuInstance *m) {
         double *d = &m->input_derivatives[(size_t)md->continuous_inputs[k] * FMU_MAX_INPUT_DERIVATIVE_ORDER];
         for (int order = 0; order < FMU_MAX_INPUT_DERIVATIVE_ORDER; order++) d[order] = 0.0;
     }
+    m->second_order_inputs = 0;
 }
 
 /* Is v one of the state and derivative variables Model Exchange declares (s

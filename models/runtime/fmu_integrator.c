@@ -90,6 +90,26 @@ static int fmu_same_time(double a, double b) {
    step size is a mistake, and its count would overflow. */
 #define FMU_MAX_SUBSTEPS 1000000000.0
 
+/* The internal steps of one communication step on the local states x. */
+static FMU_INLINE fmi2Status fmu_substeps(FmuInstance *m, double *x, double tc, double h, size_t substeps,
+                                          int cached, int resting) {
+    fmi2Status status = fmi2OK;
+    for (size_t k = 0; k < substeps; k++) {
+        double t = tc + (cached ? m->offsets[k] : h * (double)k / (double)substeps);
+        double t_next = tc + (cached ? m->offsets[k + 1] : h * (double)(k + 1) / (double)substeps);
+        if (model_hooks.before_substep) {
+            status = fmu_worst(status, model_hooks.before_substep(m, t, x));
+            if (status > fmi2Warning) {
+                if (FMU_N_STATES) memcpy(m->x, x, FMU_N_STATES * sizeof(double));
+                return fmu_hook_failed(m, "fmi2DoStep", "before_substep", status);
+            }
+        }
+        if (FMU_N_MOVING_STATES < FMU_N_STATES && resting) fmu_rk4(m, x, t, t_next - t, FMU_N_MOVING_STATES);
+        else if (FMU_N_STATES) fmu_rk4(m, x, t, t_next - t, FMU_N_STATES);
+    }
+    return status;
+}
+
 /* Flattened: the stages inline into the loop over the internal steps, which
    works on a local copy of the states (the compiler can keep it in registers
    from one internal step to the next), written back once. */
@@ -138,19 +158,11 @@ static fmi2Status fmu_do_step(FmuInstance *m, double tc, double h) {
     m->time = tc;
     resting = model_hooks.states_rest && model_hooks.states_rest(m);
     if (FMU_N_STATES) memcpy(x, m->x, FMU_N_STATES * sizeof(double));
-    for (size_t k = 0; k < substeps; k++) {
-        double t = tc + (cached ? m->offsets[k] : h * (double)k / (double)substeps);
-        double t_next = tc + (cached ? m->offsets[k + 1] : h * (double)(k + 1) / (double)substeps);
-        if (model_hooks.before_substep) {
-            status = fmu_worst(status, model_hooks.before_substep(m, t, x));
-            if (status > fmi2Warning) {
-                if (FMU_N_STATES) memcpy(m->x, x, FMU_N_STATES * sizeof(double));
-                return fmu_hook_failed(m, "fmi2DoStep", "before_substep", status);
-            }
-        }
-        if (FMU_N_MOVING_STATES < FMU_N_STATES && resting) fmu_rk4(m, x, t, t_next - t, FMU_N_MOVING_STATES);
-        else if (FMU_N_STATES) fmu_rk4(m, x, t, t_next - t, FMU_N_STATES);
-    }
+    /* Two copies of the loop: in the usual one, without second input derivatives, the
+       compiler knows fmu_input's test and drops the second-order term from every stage. */
+    if (m->second_order_inputs) status = fmu_substeps(m, x, tc, h, substeps, cached, resting);
+    else status = fmu_substeps(m, x, tc, h, substeps, cached, resting);
+    if (status > fmi2Warning) return status;
     if (FMU_N_STATES) memcpy(m->x, x, FMU_N_STATES * sizeof(double));
     if (!fmu_states_finite(m)) return fmu_nonfinite_states(m, tc, h);
     m->time = tc + h;

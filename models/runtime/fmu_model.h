@@ -154,6 +154,7 @@ struct FmuInstance {
     double *x;                /* continuous states */
     double *discrete;         /* model memory saved with the FMU state */
     double *input_derivatives;/* [slot][order-1] for Real inputs */
+    int second_order_inputs;  /* an input's second derivative is other than +0.0 (else fmu_input skips it) */
     double *work;             /* n_states: the derivatives fmu_expose_states fills the variables from */
     double *trial;            /* n_discrete + n_states: a trial discrete update (Model Exchange step events) */
 

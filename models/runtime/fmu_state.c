@@ -197,6 +197,7 @@ static fmi2Status fmu_state_read(FmuInstance *m, const unsigned char *p, size_t 
     if (fmu_state_check_values(m, &hd, q, call) > fmi2Warning) return fmi2Error;
     q = fmu_get(q, m->r, md->n_real * sizeof(double));
     q = fmu_get(q, m->input_derivatives, md->n_real * FMU_MAX_INPUT_DERIVATIVE_ORDER * sizeof(double));
+    m->second_order_inputs = fmu_any_second_derivative(m);
     /* Input derivatives are Co-Simulation's: an image from a CS instance brings none into ME. */
     if (m->interface == fmi2ModelExchange) fmu_clear_input_derivatives(m);
     q = fmu_get(q, m->x, md->n_states * sizeof(double));
