@@ -248,6 +248,30 @@ def test_input_derivatives_are_used_inside_a_step(make):
     assert e_extr < e_held / 20
 
 
+def test_restored_second_input_derivative_is_used(make):
+    """A state saved with a second input derivative set brings it back: the step after a
+    restore extrapolates as the step after the save did (and the first-order-only fast path
+    of a step is left for it)."""
+    inst = make()
+    inst.initialize()
+    run(inst, 50)
+    vr = inst.vr["road_height"]
+    inst.slave.setReal([vr, inst.vr["road_velocity"]], [0.01, 0.2])
+    inst.slave.setRealInputDerivatives([vr], [1], [0.2])
+    inst.slave.setRealInputDerivatives([vr], [2], [-40.0])
+    state = inst.slave.getFMUstate()
+    inst.slave.doStep(50 * H, H)
+    after_save = inst.get(*OUTPUTS)
+    inst.slave.setFMUstate(state)
+    inst.slave.doStep(50 * H, H)
+    assert inst.get(*OUTPUTS) == after_save
+    inst.slave.setFMUstate(state)
+    inst.slave.setRealInputDerivatives([vr], [2], [0.0])
+    inst.slave.doStep(50 * H, H)
+    assert inst.get(*OUTPUTS) != after_save
+    inst.slave.freeFMUstate(state)
+
+
 def test_state_variables_follow_the_states_in_co_simulation(make):
     """The state and derivative variables Model Exchange declares are filled only when read (a step does not
     pay for them), so each read must see the states and inputs as they are then: in initialisation, after a
