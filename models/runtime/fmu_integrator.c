@@ -8,14 +8,17 @@
 /* One RK4 step of the first n of the states x: n a constant and the stages on
    the stack, so the compiler unrolls the loops and inlines the derivatives
    hook (model_hooks, same translation unit) into each stage. The states from
-   n on rest (derivatives +0.0), which RK4 would turn into x + 0.0: done once
-   here, so they hold exactly what a step over all states gives. */
+   n on rest (derivatives +0.0), which RK4 would turn into x + 0.0: done here
+   (`settle`), so they hold exactly what a step over all states gives; the
+   caller's stage states xs keep them from one internal step to the next, as
+   does x, so that is needed only when they may have changed since. */
 enum { FMU_RK4_N = FMU_N_STATES > 0 ? FMU_N_STATES : 1 };
 
-static FMU_INLINE void fmu_rk4(FmuInstance *m, double *x, double t, double h, int n) {
-    double k1[FMU_RK4_N], k2[FMU_RK4_N], k3[FMU_RK4_N], k4[FMU_RK4_N], xs[FMU_RK4_N];
+static FMU_INLINE void fmu_rk4(FmuInstance *m, double *x, double *xs, double t, double h, int n, int settle) {
+    double k1[FMU_RK4_N], k2[FMU_RK4_N], k3[FMU_RK4_N], k4[FMU_RK4_N];
     model_hooks.derivatives(m, t, x, k1);
-    for (int j = n; j < FMU_N_STATES; j++) xs[j] = x[j] += 0.0;
+    if (settle)
+        for (int j = n; j < FMU_N_STATES; j++) xs[j] = x[j] += 0.0;
     for (int j = 0; j < n; j++) xs[j] = x[j] + 0.5 * h * k1[j];
     model_hooks.derivatives(m, t + 0.5 * h, xs, k2);
     for (int j = 0; j < n; j++) xs[j] = x[j] + 0.5 * h * k2[j];
@@ -94,6 +97,7 @@ static int fmu_same_time(double a, double b) {
 static FMU_INLINE fmi2Status fmu_substeps(FmuInstance *m, double *x, double tc, double h, size_t substeps,
                                           int cached, int resting) {
     fmi2Status status = fmi2OK;
+    double xs[FMU_RK4_N]; /* the stage states while some rest */
     for (size_t k = 0; k < substeps; k++) {
         double t = tc + (cached ? m->offsets[k] : h * (double)k / (double)substeps);
         double t_next = tc + (cached ? m->offsets[k + 1] : h * (double)(k + 1) / (double)substeps);
@@ -104,8 +108,13 @@ static FMU_INLINE fmi2Status fmu_substeps(FmuInstance *m, double *x, double tc, 
                 return fmu_hook_failed(m, "fmi2DoStep", "before_substep", status);
             }
         }
-        if (FMU_N_MOVING_STATES < FMU_N_STATES && resting) fmu_rk4(m, x, t, t_next - t, FMU_N_MOVING_STATES);
-        else if (FMU_N_STATES) fmu_rk4(m, x, t, t_next - t, FMU_N_STATES);
+        /* The resting states settle in the first internal step; a before_substep hook may change them. */
+        if (FMU_N_MOVING_STATES < FMU_N_STATES && resting)
+            fmu_rk4(m, x, xs, t, t_next - t, FMU_N_MOVING_STATES, k == 0 || model_hooks.before_substep);
+        else if (FMU_N_STATES) {
+            double stage[FMU_RK4_N]; /* every state written in each stage: nothing kept */
+            fmu_rk4(m, x, stage, t, t_next - t, FMU_N_STATES, 0);
+        }
     }
     return status;
 }
