@@ -167,10 +167,16 @@ static fmi2Status fmu_do_step(FmuInstance *m, double tc, double h) {
     m->time = tc;
     resting = model_hooks.states_rest && model_hooks.states_rest(m);
     if (FMU_N_STATES) memcpy(x, m->x, FMU_N_STATES * sizeof(double));
-    /* Two copies of the loop: in the usual one, without second input derivatives, the
-       compiler knows fmu_input's test and drops the second-order term from every stage. */
-    if (m->second_order_inputs) status = fmu_substeps(m, x, tc, h, substeps, cached, resting);
-    else status = fmu_substeps(m, x, tc, h, substeps, cached, resting);
+    /* A copy of the loop for each case, where the compiler knows the model's tests that
+       decide it: without second input derivatives fmu_input's, so that every stage drops
+       the second-order term; with resting states those of states_rest (e.g. no lag). */
+    if (FMU_N_MOVING_STATES < FMU_N_STATES && resting) {
+        if (m->second_order_inputs) status = fmu_substeps(m, x, tc, h, substeps, cached, 1);
+        else status = fmu_substeps(m, x, tc, h, substeps, cached, 1);
+    } else {
+        if (m->second_order_inputs) status = fmu_substeps(m, x, tc, h, substeps, cached, 0);
+        else status = fmu_substeps(m, x, tc, h, substeps, cached, 0);
+    }
     if (status > fmi2Warning) return status;
     if (FMU_N_STATES) memcpy(m->x, x, FMU_N_STATES * sizeof(double));
     if (!fmu_states_finite(m)) return fmu_nonfinite_states(m, tc, h);
