@@ -56,7 +56,7 @@ def _write_all(result: StudyResult, folder: Path, executor: Executor, drawn: dic
     figures = system_figures(result)
     files += [name for name, _, _ in figures]
     curves = curve_table(result) if _acc_dtl_plot(result) else None
-    if curves is not None:  # drawn on the workers with the systems' plots
+    if curves is not None:  # drawn with the systems' plots not drawn yet
         figures.append(("acc_dtl.png", acc_dtl_figure, {"points": metrics, "curves": curves,
                                                         "title": result.scenario.title}))
     missing = [(name, plot, arguments) for name, plot, arguments in figures if name not in drawn]

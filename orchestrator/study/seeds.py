@@ -21,7 +21,7 @@ from orchestrator.errors import ConfigError, SimulationError
 from orchestrator.fmi.master import simulate
 from orchestrator.study.spec import CRITERIA, Scenario, SystemSpec, criteria_outputs
 
-__all__ = ["PLOT_VARIABLES", "PLOTTED_SPAN", "PLOTTED_MARGIN", "plotted", "SeedResult", "simulate_seed", "simulate_system", "plot_variables", "records",
+__all__ = ["PLOT_VARIABLES", "PLOTTED_SPAN", "PLOTTED_MARGIN", "plotted", "within_span", "SeedResult", "simulate_seed", "simulate_system", "plot_variables", "records",
            "psd_options", "record_criteria"]
 
 
@@ -111,9 +111,13 @@ def _kept_record(frame: pd.DataFrame, spec: SystemSpec, scenario: Scenario) -> p
     plotted_variables = [v for v in PLOT_VARIABLES.get(spec.controller, ()) if v in frame.columns]
     if not plotted_variables:
         return None
-    kept = frame[["time", *plotted_variables]]
-    span = PLOTTED_SPAN.get(spec.controller)
-    return kept if span is None else kept[kept["time"] < kept["time"].iloc[0] + span]
+    return within_span(frame[["time", *plotted_variables]], spec.controller)
+
+
+def within_span(frame: pd.DataFrame, controller: str | None) -> pd.DataFrame:
+    """The rows of a record that the controller's plot shows (PLOTTED_SPAN), all where it shows all."""
+    span = PLOTTED_SPAN.get(controller)
+    return frame if span is None else frame[frame["time"] < frame["time"].iloc[0] + span]
 
 
 def simulate_seed(spec: SystemSpec, k: int, scenario: Scenario, record: list[str], step_bar=None) -> list[SeedResult]:

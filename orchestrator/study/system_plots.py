@@ -15,7 +15,7 @@ import numpy as np
 
 from orchestrator.analysis import linear
 from orchestrator.figures import fixed_figure
-from orchestrator.study.seeds import PLOT_VARIABLES, PLOTTED_MARGIN, PLOTTED_SPAN, plotted
+from orchestrator.study.seeds import PLOT_VARIABLES, PLOTTED_MARGIN, plotted, within_span
 from orchestrator.study.results import StudyResult, SystemResult
 from orchestrator.study.spec import UNITS, Scenario
 
@@ -172,8 +172,7 @@ def _plot_force_velocity(system: SystemResult, path: Path | IO[bytes]) -> None:
 
 def _plot_switching(system: SystemResult, path: Path | IO[bytes]) -> None:
     """The first second of the record: body and relative velocity, demanded and actual coefficient (Figs 6.3, 6.4)."""
-    frame = system.first_record
-    frame = frame[frame["time"] < frame["time"].iloc[0] + PLOTTED_SPAN["Karnopp"]]  # as kept, unless timeseries.csv keeps all
+    frame = within_span(system.first_record, system.spec.controller)  # as kept, unless timeseries.csv keeps all
     t = frame["time"].to_numpy()
     body, wheel = frame["car.body_velocity"].to_numpy(), frame["car.wheel_velocity"].to_numpy()
     fig = fixed_figure((8, 5.5), left=0.09, right=0.98, bottom=0.09, top=0.94, hspace=0.08)
