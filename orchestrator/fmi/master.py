@@ -283,8 +283,8 @@ def simulate(system: System, stop_time: float, step: float, record: list[str], s
         _propagate(_calls(plan, "ordered"), derivatives=False)  # initial values flow in dependency order in either mode
         for inst in instances.values():
             inst.call("fmi2ExitInitializationMode", inst.slave.exitInitializationMode)
-        run = _Run(instances, [transfer for transfer, _ in plan], _calls(plan, mode), _readers(instances, recording),
-                   recording, n_steps, input_derivatives, progress or (lambda done, total: None))
+        run = _Run(instances, _calls(plan, mode), _readers(instances, recording), recording, n_steps,
+                   input_derivatives, progress or (lambda done, total: None))
         data = run.native(lib) if lib is not None else run.python()
         if np.isnan(data).all(axis=1).any():  # a row no engine wrote (empty_data fills them with NaN)
             raise SimulationError(f"engine '{'native' if lib is not None else 'python'}' returned no data for "
@@ -322,7 +322,6 @@ class _Run:
     """The stepping loop after initialisation, in Python or in the native core."""
 
     instances: dict
-    transfers: list
     calls: list              # of one communication point, in order (_calls)
     readers: list
     recording: Recording
@@ -358,7 +357,8 @@ class _Run:
     def native(self, lib) -> np.ndarray:
         data = self.recording.empty_data(self.n_steps)
         t0, h, first = self.recording.start_time, self.recording.step, self.recording.first
-        args = native.arguments(list(self.instances.values()), self.transfers, self.calls, self.readers)
+        transfers = [call for call in self.calls if isinstance(call, _Transfer)]  # each read once, in plan order
+        args = native.arguments(list(self.instances.values()), transfers, self.calls, self.readers)
         failure = native.CoreFailure()
         out = data.ctypes.data_as(POINTER(c_double))
         self.progress(0, self.n_steps)
