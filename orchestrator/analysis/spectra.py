@@ -6,6 +6,8 @@ Hz, ``S`` is in u^2/Hz and ``integral_0^{fs/2} S df`` is the variance.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from orchestrator.analysis.weighting import psd_weight
@@ -83,17 +85,30 @@ def _periodogram(x, fs, window, detrend, axis):
     computed with one real FFT."""
     x = np.moveaxis(x, axis, -1)
     n = x.shape[-1]
-    if detrend == "constant":
+    own = detrend == "constant"  # x is then a new array, windowed in place
+    if own:
         x = x - x.mean(axis=-1, keepdims=True)
     if window == "hann":
-        w = 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(n) / n) if n > 1 else np.ones(n)  # scipy's, one sample
-        x, power = x * w, float(np.sum(w * w))
+        w, power = _hann(n)
+        x = np.multiply(x, w, out=x if own else None)
     else:
         power = float(n)
     spectrum = np.fft.rfft(x, axis=-1)
-    S = (spectrum.real ** 2 + spectrum.imag ** 2) / (fs * power)
+    del x  # its memory back before the squares take theirs
+    S = spectrum.real ** 2  # the same operations as |X|^2 = re^2 + im^2, in place
+    S += spectrum.imag ** 2
+    S /= fs * power
     S[..., 1:n - n // 2] *= 2.0  # one-sided: every bin but DC and (n even) Nyquist counted twice
     return np.fft.rfftfreq(n, 1.0 / fs), np.moveaxis(S, -1, axis)
+
+
+@functools.lru_cache(maxsize=4)
+def _hann(n: int) -> tuple[np.ndarray, float]:
+    """scipy's periodic Hann window of n samples (one sample: 1) and its power sum w.w, kept:
+    every seed's record and batch has the same length."""
+    w = 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(n) / n) if n > 1 else np.ones(n)
+    w.flags.writeable = False
+    return w, float(np.sum(w * w))
 
 
 def band_mean_square(f, S, band=DEFAULT_BAND, weight=None):

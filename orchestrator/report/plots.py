@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 
 from orchestrator.errors import ConfigError, EnvironmentFault
-from orchestrator.figures import fixed_figure, new_figure
+from orchestrator.figures import fixed_figure, new_figure, title as place_title
 from orchestrator.files import replaced_whole
 
 __all__ = ["plot_acc_dtl", "acc_dtl_figure", "fig92"]
@@ -29,7 +29,7 @@ def plot_acc_dtl(ax, points: pd.DataFrame, curves: pd.DataFrame) -> None:
     for row in points.itertuples():
         ax.annotate(row.system, (row.DTL, row.ACC), xytext=(3, 3), textcoords="offset points", fontsize=7)
     ax.set_xlabel("DTL, rms dynamic tyre load (kN)")
-    ax.set_ylabel("ACC, weighted rms body acceleration (m/s$^2$)")
+    ax.set_ylabel("ACC, weighted rms body acceleration (m/s²)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
 
@@ -39,7 +39,7 @@ def acc_dtl_figure(points: pd.DataFrame, curves: pd.DataFrame, title: str, path)
     fig = fixed_figure((7.5, 5.5), left=0.1, right=0.98, bottom=0.09, top=0.94)
     ax = fig.subplots()
     plot_acc_dtl(ax, points, curves)
-    ax.set_title(title, fontsize=9)
+    place_title(ax, title, fontsize=9)
     fig.savefig(path, dpi=120, format="png")
 
 

@@ -14,7 +14,7 @@ from typing import IO, Callable
 import numpy as np
 
 from orchestrator.analysis import linear
-from orchestrator.figures import fixed_figure
+from orchestrator.figures import decade_labels, fixed_figure, title
 from orchestrator.study.seeds import PLOT_VARIABLES, PLOTTED_MARGIN, plotted, within_span
 from orchestrator.study.results import StudyResult, SystemResult
 from orchestrator.study.spec import UNITS, Scenario
@@ -117,8 +117,8 @@ def plot_psd(system: SystemResult, scenario: Scenario, path: Path | IO[bytes], r
     seeds = len(scenario.simulation.seeds)
     fig = fixed_figure((11, 4.2), left=0.065, right=0.99, bottom=0.11, top=0.87, wspace=0.17)
     axes = fig.subplots(1, 2)
-    panels = [("ACC", f"weighted body acceleration ({scenario.analysis.weighting}), (m/s$^2$)$^2$/Hz"),
-              ("DTL", "dynamic tyre load, kN$^2$/Hz")]
+    panels = [("ACC", f"weighted body acceleration ({scenario.analysis.weighting}), (m/s²)²/Hz"),
+              ("DTL", "dynamic tyre load, kN²/Hz")]
     for ax, (c, label) in zip(axes, panels):
         ax.loglog(f[shown], system.spectra[c][shown], lw=0.8,
                   label=f"simulated (periodogram, mean of {seeds} seed{'s' if seeds > 1 else ''})")
@@ -134,11 +134,12 @@ def plot_psd(system: SystemResult, scenario: Scenario, path: Path | IO[bytes], r
         ax.set_xlabel("frequency, Hz")
         ax.set_ylabel(label)
         m = system.metrics[c]
-        ax.set_title(f"{c} = {m.value:#.4g} {UNITS[c].replace('^2', '²')}" +
+        title(ax, f"{c} = {m.value:#.4g} {UNITS[c].replace('^2', '²')}" +
                      (f" (exact {system.exact[c]:#.4g})" if system.exact else
                       f" ({linear.UNSTABLE}: no exact value)" if system.unstable is not None else ""))
         for axis in (ax.xaxis, ax.yaxis):  # minor grid lines at 2 and 5 of each decade: 1-2-5, a quarter of
             axis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))  # the ticks (and their cost) of all eight
+            decade_labels(axis)
         ax.grid(True, which="both", lw=0.3)
         ax.legend(fontsize=8, loc="lower left")
     fig.suptitle(f"{system.spec.name}: {scenario.title}", fontsize=10)
@@ -165,7 +166,7 @@ def _plot_force_velocity(system: SystemResult, path: Path | IO[bytes]) -> None:
     ax.axvline(0.0, color="0.7", lw=0.5)
     ax.set_xlabel("suspension velocity z1' - z2', m/s")
     ax.set_ylabel("damper force, kN (positive in compression)")
-    ax.set_title(f"{system.spec.name}: force against velocity", fontsize=10)
+    title(ax, f"{system.spec.name}: force against velocity", fontsize=10)
     ax.legend(fontsize=8, loc="upper left", markerscale=8)
     fig.savefig(path, dpi=120, format="png")
 
@@ -188,7 +189,7 @@ def _plot_switching(system: SystemResult, path: Path | IO[bytes]) -> None:
     bottom.set_ylabel("damping coefficient, kNs/m")
     bottom.set_xlabel("time, s")
     bottom.legend(fontsize=8)
-    top.set_title(f"{system.spec.name}: one second of switching", fontsize=10)
+    title(top, f"{system.spec.name}: one second of switching", fontsize=10)
     fig.savefig(path, dpi=120, format="png")
 
 
