@@ -162,3 +162,29 @@ def test_plots_drawn_as_systems_finish_are_those_of_the_finished_result(tmp_path
     assert records["switchable"][-1] - records["switchable"][0] < PLOTTED_SPAN["Karnopp"]
     assert records["cv"][-1] - records["cv"][0] > 30.0
     assert records["passive"] is None and records["active"] is None  # no damper plot: nothing kept
+
+
+def test_log_axes_label_their_decades_as_plain_text_and_titles_sit_where_matplotlib_would_put_them():
+    """figures.decade_labels: 10⁻², 10⁰, 10³ for the decades (no mathtext to parse), the plain
+    number elsewhere. figures.title places a title at the axes' top, which is where matplotlib's
+    own placement leaves it when no tick label reaches above the axes: the same pixels."""
+    import io
+
+    from orchestrator.figures import decade_labels, fixed_figure, title
+
+    fig = fixed_figure((3, 2), left=0.2, right=0.95, bottom=0.2, top=0.8)
+    ax = fig.subplots()
+    decade_labels(ax.xaxis)
+    label = ax.xaxis.get_major_formatter()
+    assert [label(v, 0) for v in (0.01, 1.0, 1000.0, 20.0, 0.5)] == ["10⁻²", "10⁰", "10³", "20", "0.5"]
+
+    def png(placed: bool) -> bytes:
+        fig = fixed_figure((3, 2), left=0.2, right=0.95, bottom=0.2, top=0.8)
+        ax = fig.subplots()
+        ax.loglog([0.1, 10.0], [1e-3, 1.0])
+        (title(ax, "ACC = 0.52 m/s²") if placed else ax.set_title("ACC = 0.52 m/s²"))
+        out = io.BytesIO()
+        fig.savefig(out, format="png", dpi=60)
+        return out.getvalue()
+
+    assert png(placed=True) == png(placed=False)
