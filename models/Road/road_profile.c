@@ -282,37 +282,52 @@ static void road_fft_stage(double *re, double *im, size_t n, const double *cos_t
 }
 
 /*
+ * The stages wider than a block, cols columns at a time: the butterflies of those stages for a
+ * fixed index j below the block size touch only the points j + m block, so a group of columns goes
+ * through all of them while it is in cache instead of each stage streaming through the whole
+ * arrays. Each butterfly gets the same inputs as stage by stage.
+ */
+#define ROAD_TOP_BYTES (256 * 1024) /* re and im of the columns in one pass */
+static void road_fft_top_stages(double *re, double *im, size_t n, const double *cos_table,
+                                size_t block, double *wr, double *wi)
+{
+    size_t cols = ROAD_TOP_BYTES / (2 * sizeof(double) * (n / block)), j0, len, q, i, k;
+    if (cols < 8)
+        cols = 8; /* whole cache lines per row */
+    if (cols > ROAD_TWIDDLE_RUN)
+        cols = ROAD_TWIDDLE_RUN;
+    if (cols > block)
+        cols = block;
+    for (j0 = 0; j0 < block; j0 += cols)
+        for (len = 2 * block; len <= n; len <<= 1) {
+            const size_t half = len >> 1, stride = n / len;
+            for (q = j0; q < half; q += block) { /* butterflies q..q+cols of each group */
+                for (k = 0; k < cols; k++)
+                    road_twiddle(cos_table, n, (q + k) * stride, &wr[k], &wi[k]);
+                for (i = q; i < n; i += len)
+                    road_butterflies(re + i, im + i, re + i + half, im + i + half, wr, wi, cols);
+            }
+        }
+}
+
+/*
  * In-place unscaled inverse DFT of n = 2^m >= 4 points in split form:
- * x_j = sum_k X_k exp(+2 pi i j k / n). Iterative radix-2, decimation in time.
- * Stages up to span ROAD_FFT_BLOCK run block by block while the block is in cache;
- * only the wider stages stream through the whole arrays. `twiddles`: scratch of
- * 2 ROAD_TWIDDLE_RUN doubles.
+ * x_j = sum_k X_k exp(+2 pi i j k / n). Iterative radix-2, decimation in time; the input
+ * must already be in bit-reversed order (road_generate writes it there).
+ * Stages up to span ROAD_FFT_BLOCK run block by block while the block is in cache, the
+ * wider ones a few columns at a time. `twiddles`: scratch of 2 ROAD_TWIDDLE_RUN doubles.
  */
 #define ROAD_FFT_BLOCK 4096
 static void road_ifft(double *re, double *im, size_t n, const double *cos_table, double *twiddles)
 {
     const size_t block = n < ROAD_FFT_BLOCK ? n : ROAD_FFT_BLOCK;
     double *wr = twiddles, *wi = twiddles + ROAD_TWIDDLE_RUN;
-    size_t i, j, len;
-    for (i = 1, j = 0; i < n; i++) { /* bit-reversal permutation */
-        size_t bit = n >> 1;
-        for (; j & bit; bit >>= 1)
-            j ^= bit;
-        j ^= bit;
-        if (i < j) {
-            double t = re[i];
-            re[i] = re[j];
-            re[j] = t;
-            t = im[i];
-            im[i] = im[j];
-            im[j] = t;
-        }
-    }
+    size_t i, len;
     for (i = 0; i < n; i += block)
         for (len = 2; len <= block; len <<= 1)
             road_fft_stage(re, im, n, cos_table, i, i + block, len, wr, wi);
-    for (len = 2 * block; len <= n; len <<= 1)
-        road_fft_stage(re, im, n, cos_table, 0, n, len, wr, wi);
+    if (n > block)
+        road_fft_top_stages(re, im, n, cos_table, block, wr, wi);
 }
 
 /* ---------------------------------------------------------------- generate */
@@ -322,7 +337,7 @@ ROAD_API int road_generate(const RoadSpec *spec, const RoadAllocator *a, RoadPro
 {
     RoadProfile *p;
     double *scratch, dn;
-    size_t n = 0, k;
+    size_t n = 0, k, r;
     uint64_t rng;
     int st;
 
@@ -352,21 +367,25 @@ ROAD_API int road_generate(const RoadSpec *spec, const RoadAllocator *a, RoadPro
                          "road_generate: out of memory for %lu grid points (%.15g MiB)",
                          (unsigned long)n, 34.0 * (double)n / 1048576.0);
     }
-    /* zero explicitly, as in road_new_profile */
-    memset(p->h, 0, n * sizeof(double));
-    memset(p->dh, 0, n * sizeof(double));
-    memset(p->d2h, 0, n * sizeof(double));
-    memset(scratch, 0, n * sizeof(double));
+    /* The loop below writes every point except inputs 0 and N/2 (positions 0 and 1): zero
+     * those explicitly, as in road_new_profile. */
+    p->h[0] = p->h[1] = p->dh[0] = p->dh[1] = 0.0;
+    p->d2h[0] = p->d2h[1] = scratch[0] = scratch[1] = 0.0;
 
     /*
      * X_k = A_k e^{i phi_k} for k = 1..N/2-1. Transform 1 packs two real signals:
      * h (Hermitian spectrum X/2) and h' (spectrum i w X/2, w = 2 pi n_k) as h + i h',
      * so Z_k = X_k (1 - w)/2 and Z_{N-k} = conj(X_k) (1 + w)/2. Transform 2 is
      * one-sided -w^2 X_k, whose real part is h''.
+     * Each value goes straight to its bit-reversed position r(k), where road_ifft wants it:
+     * r(N-k) = N-1 - r(k-1) (complement in log2 N bits), and r(k + N/2) = r(k) + 1 is a zero
+     * of transform 2.
      */
     dn = 1.0 / p->period;
     rng = (uint64_t)(uint32_t)spec->seed;
-    for (k = 1; k < n / 2; k++) {
+    for (k = 1, r = 0; k < n / 2; k++) {
+        const size_t r_prev = r;
+        size_t bit = n >> 1;
         double nk = (double)k / p->period;
         double S = road_psd(spec, nk);
         double A = sqrt(2.0 * S * dn);
@@ -382,12 +401,16 @@ ROAD_API int road_generate(const RoadSpec *spec, const RoadAllocator *a, RoadPro
                              "wavenumbers %.15g..%.15g cycles/m", nk, S, dn,
                              (double)(n / 2 - 1) * dn);
         }
-        p->h[k] = 0.5 * (1.0 - w) * xr;
-        p->dh[k] = 0.5 * (1.0 - w) * xi;
-        p->h[n - k] = 0.5 * (1.0 + w) * xr;
-        p->dh[n - k] = -0.5 * (1.0 + w) * xi;
-        p->d2h[k] = -w * w * xr;
-        scratch[k] = -w * w * xi;
+        for (; r & bit; bit >>= 1) /* r = r(k): bit-reversed increment */
+            r ^= bit;
+        r ^= bit;
+        p->h[r] = 0.5 * (1.0 - w) * xr;
+        p->dh[r] = 0.5 * (1.0 - w) * xi;
+        p->h[n - 1 - r_prev] = 0.5 * (1.0 + w) * xr;
+        p->dh[n - 1 - r_prev] = -0.5 * (1.0 + w) * xi;
+        p->d2h[r] = -w * w * xr;
+        scratch[r] = -w * w * xi;
+        p->d2h[r + 1] = scratch[r + 1] = 0.0;
     }
     road_cos_table(scratch + n, n);
     road_ifft(p->h, p->dh, n, scratch + n, scratch + n + n / 4 + 1);
