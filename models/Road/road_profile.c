@@ -204,10 +204,12 @@ static int road_check_spec(const RoadSpec *s, size_t *n_out, char *err, size_t e
 
 /* ---------------------------------------------------------- PRNG and FFT */
 
+#define ROAD_SPLITMIX_GAMMA UINT64_C(0x9E3779B97F4A7C15)
+
 /* splitmix64: integer-only, so the phase sequence is identical on every platform */
 static uint64_t road_splitmix64(uint64_t *state)
 {
-    uint64_t z = (*state += UINT64_C(0x9E3779B97F4A7C15));
+    uint64_t z = (*state += ROAD_SPLITMIX_GAMMA);
     z = (z ^ (z >> 30)) * UINT64_C(0xBF58476D1CE4E5B9);
     z = (z ^ (z >> 27)) * UINT64_C(0x94D049BB133111EB);
     return z ^ (z >> 31);
@@ -337,8 +339,8 @@ ROAD_API int road_generate(const RoadSpec *spec, const RoadAllocator *a, RoadPro
 {
     RoadProfile *p;
     double *scratch, dn;
-    size_t n = 0, k, r;
-    uint64_t rng;
+    size_t n = 0, k, j, o, bad = 0;
+    uint64_t seed;
     int st;
 
     if (!out)
@@ -377,40 +379,51 @@ ROAD_API int road_generate(const RoadSpec *spec, const RoadAllocator *a, RoadPro
      * h (Hermitian spectrum X/2) and h' (spectrum i w X/2, w = 2 pi n_k) as h + i h',
      * so Z_k = X_k (1 - w)/2 and Z_{N-k} = conj(X_k) (1 + w)/2. Transform 2 is
      * one-sided -w^2 X_k, whose real part is h''.
-     * Each value goes straight to its bit-reversed position r(k), where road_ifft wants it:
-     * r(N-k) = N-1 - r(k-1) (complement in log2 N bits), and r(k + N/2) = r(k) + 1 is a zero
-     * of transform 2.
+     * Each value goes straight to its bit-reversed position, where road_ifft wants it, and the
+     * loop runs over the positions in order: even position j holds Z_k, k = r(j) < N/2 (r
+     * reverses log2 N bits); odd position 3 o - 1 - j, in the same octave [o, 2o) as j, holds
+     * Z_{N-k}, since r(N-k) = N-1 - r(k-1). Odd positions of transform 2 hold its zeros
+     * (k >= N/2). The k-th phase is splitmix64's k-th draw, which needs only the state after
+     * k - 1 draws, seed + (k - 1) gamma: so any order gives the same phases.
      */
     dn = 1.0 / p->period;
-    rng = (uint64_t)(uint32_t)spec->seed;
-    for (k = 1, r = 0; k < n / 2; k++) {
-        const size_t r_prev = r;
-        size_t bit = n >> 1;
-        double nk = (double)k / p->period;
-        double S = road_psd(spec, nk);
-        double A = sqrt(2.0 * S * dn);
-        double phi = ROAD_TWO_PI * road_uniform(&rng);
-        double w = ROAD_TWO_PI * nk;
-        double xr = A * cos(phi), xi = A * sin(phi);
-        if (!isfinite(A)) {
-            road_dealloc(a, scratch);
-            road_free(p, a);
-            return road_fail(err, err_len, ROAD_EINVAL,
-                             "road spec: S(n = %.15g cycles/m) = %.15g is not finite; "
-                             "allowed: G and slopes that keep S finite over the grid "
-                             "wavenumbers %.15g..%.15g cycles/m", nk, S, dn,
-                             (double)(n / 2 - 1) * dn);
+    seed = (uint64_t)(uint32_t)spec->seed;
+    for (o = 2, k = 0; o < n; o <<= 1)
+        for (j = o; j < 2 * o; j += 2) {
+            const size_t m = 3 * o - 1 - j;
+            size_t bit = n >> 2;
+            double nk, S, A, phi, w, xr, xi;
+            uint64_t rng;
+            for (; k & bit; bit >>= 1) /* k = r(j): j / 2 bit-reversed in log2 N - 1 bits */
+                k ^= bit;
+            k ^= bit;
+            nk = (double)k / p->period;
+            S = road_psd(spec, nk);
+            A = sqrt(2.0 * S * dn);
+            rng = seed + (uint64_t)(k - 1) * ROAD_SPLITMIX_GAMMA;
+            phi = ROAD_TWO_PI * road_uniform(&rng);
+            w = ROAD_TWO_PI * nk;
+            xr = A * cos(phi);
+            xi = A * sin(phi);
+            if (!isfinite(A) && (bad == 0 || k < bad))
+                bad = k; /* reported below: the lowest such k */
+            p->h[j] = 0.5 * (1.0 - w) * xr;
+            p->dh[j] = 0.5 * (1.0 - w) * xi;
+            p->h[m] = 0.5 * (1.0 + w) * xr;
+            p->dh[m] = -0.5 * (1.0 + w) * xi;
+            p->d2h[j] = -w * w * xr;
+            scratch[j] = -w * w * xi;
+            p->d2h[j + 1] = scratch[j + 1] = 0.0;
         }
-        for (; r & bit; bit >>= 1) /* r = r(k): bit-reversed increment */
-            r ^= bit;
-        r ^= bit;
-        p->h[r] = 0.5 * (1.0 - w) * xr;
-        p->dh[r] = 0.5 * (1.0 - w) * xi;
-        p->h[n - 1 - r_prev] = 0.5 * (1.0 + w) * xr;
-        p->dh[n - 1 - r_prev] = -0.5 * (1.0 + w) * xi;
-        p->d2h[r] = -w * w * xr;
-        scratch[r] = -w * w * xi;
-        p->d2h[r + 1] = scratch[r + 1] = 0.0;
+    if (bad) {
+        const double nk = (double)bad / p->period;
+        road_dealloc(a, scratch);
+        road_free(p, a);
+        return road_fail(err, err_len, ROAD_EINVAL,
+                         "road spec: S(n = %.15g cycles/m) = %.15g is not finite; "
+                         "allowed: G and slopes that keep S finite over the grid "
+                         "wavenumbers %.15g..%.15g cycles/m", nk, road_psd(spec, nk), dn,
+                         (double)(n / 2 - 1) * dn);
     }
     road_cos_table(scratch + n, n);
     road_ifft(p->h, p->dh, n, scratch + n, scratch + n + n / 4 + 1);
