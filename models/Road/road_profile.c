@@ -284,40 +284,12 @@ static void road_fft_stage(double *re, double *im, size_t n, const double *cos_t
 }
 
 /*
- * The stages wider than a block, cols columns at a time: the butterflies of those stages for a
- * fixed index j below the block size touch only the points j + m block, so a group of columns goes
- * through all of them while it is in cache instead of each stage streaming through the whole
- * arrays. Each butterfly gets the same inputs as stage by stage.
- */
-#define ROAD_TOP_BYTES (256 * 1024) /* re and im of the columns in one pass */
-static void road_fft_top_stages(double *re, double *im, size_t n, const double *cos_table,
-                                size_t block, double *wr, double *wi)
-{
-    size_t cols = ROAD_TOP_BYTES / (2 * sizeof(double) * (n / block)), j0, len, q, i, k;
-    if (cols < 8)
-        cols = 8; /* whole cache lines per row */
-    if (cols > ROAD_TWIDDLE_RUN)
-        cols = ROAD_TWIDDLE_RUN;
-    if (cols > block)
-        cols = block;
-    for (j0 = 0; j0 < block; j0 += cols)
-        for (len = 2 * block; len <= n; len <<= 1) {
-            const size_t half = len >> 1, stride = n / len;
-            for (q = j0; q < half; q += block) { /* butterflies q..q+cols of each group */
-                for (k = 0; k < cols; k++)
-                    road_twiddle(cos_table, n, (q + k) * stride, &wr[k], &wi[k]);
-                for (i = q; i < n; i += len)
-                    road_butterflies(re + i, im + i, re + i + half, im + i + half, wr, wi, cols);
-            }
-        }
-}
-
-/*
  * In-place unscaled inverse DFT of n = 2^m >= 4 points in split form:
  * x_j = sum_k X_k exp(+2 pi i j k / n). Iterative radix-2, decimation in time; the input
  * must already be in bit-reversed order (road_generate writes it there).
- * Stages up to span ROAD_FFT_BLOCK run block by block while the block is in cache, the
- * wider ones a few columns at a time. `twiddles`: scratch of 2 ROAD_TWIDDLE_RUN doubles.
+ * Stages up to span ROAD_FFT_BLOCK run block by block while the block is in cache;
+ * only the wider stages stream through the whole arrays. `twiddles`: scratch of
+ * 2 ROAD_TWIDDLE_RUN doubles.
  */
 #define ROAD_FFT_BLOCK 4096
 static void road_ifft(double *re, double *im, size_t n, const double *cos_table, double *twiddles)
@@ -328,8 +300,8 @@ static void road_ifft(double *re, double *im, size_t n, const double *cos_table,
     for (i = 0; i < n; i += block)
         for (len = 2; len <= block; len <<= 1)
             road_fft_stage(re, im, n, cos_table, i, i + block, len, wr, wi);
-    if (n > block)
-        road_fft_top_stages(re, im, n, cos_table, block, wr, wi);
+    for (len = 2 * block; len <= n; len <<= 1)
+        road_fft_stage(re, im, n, cos_table, 0, n, len, wr, wi);
 }
 
 /* ---------------------------------------------------------------- generate */
