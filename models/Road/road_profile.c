@@ -264,23 +264,70 @@ static void road_butterflies(double *restrict ra, double *restrict ia, double *r
 }
 
 /*
- * One radix-2 stage with butterflies of span len on points [from, to). The twiddles of a run of
- * up to ROAD_TWIDDLE_RUN butterflies are looked up once into wr, wi (that many each), then
- * applied to every group of the stage.
+ * Two stages at once on the points a, b, c, d = q, q + half, q + len, q + len + half of a group
+ * of span 2 len, for m consecutive q: span len (a-b and c-d, twiddles w1), then span 2 len (a-c
+ * with w2, b-d with w3). Each butterfly is the same operations as in road_butterflies, on the
+ * same inputs; the points are loaded and stored once for both stages.
  */
-#define ROAD_TWIDDLE_RUN 1024
-static void road_fft_stage(double *re, double *im, size_t n, const double *cos_table,
-                           size_t from, size_t to, size_t len, double *wr, double *wi)
+static void road_butterflies2(double *restrict ar, double *restrict ai, double *restrict br,
+                              double *restrict bi, double *restrict cr, double *restrict ci,
+                              double *restrict dr, double *restrict di,
+                              const double *restrict w1r, const double *restrict w1i,
+                              const double *restrict w2r, const double *restrict w2i,
+                              const double *restrict w3r, const double *restrict w3i, size_t m)
 {
-    const size_t half = len >> 1, stride = n / len;
-    size_t i, k, k0;
-    for (k0 = 0; k0 < half; k0 += ROAD_TWIDDLE_RUN) {
-        const size_t m = half - k0 < ROAD_TWIDDLE_RUN ? half - k0 : ROAD_TWIDDLE_RUN;
-        for (k = 0; k < m; k++)
-            road_twiddle(cos_table, n, (k0 + k) * stride, &wr[k], &wi[k]);
-        for (i = from + k0; i < to; i += len)
-            road_butterflies(re + i, im + i, re + i + half, im + i + half, wr, wi, m);
+    size_t k;
+    for (k = 0; k < m; k++) {
+        double a_r = ar[k], a_i = ai[k], b_r = br[k], b_i = bi[k];
+        double c_r = cr[k], c_i = ci[k], d_r = dr[k], d_i = di[k];
+        double tr = b_r * w1r[k] - b_i * w1i[k];
+        double ti = b_r * w1i[k] + b_i * w1r[k];
+        b_r = a_r - tr;
+        b_i = a_i - ti;
+        a_r += tr;
+        a_i += ti;
+        tr = d_r * w1r[k] - d_i * w1i[k];
+        ti = d_r * w1i[k] + d_i * w1r[k];
+        d_r = c_r - tr;
+        d_i = c_i - ti;
+        c_r += tr;
+        c_i += ti;
+        tr = c_r * w2r[k] - c_i * w2i[k];
+        ti = c_r * w2i[k] + c_i * w2r[k];
+        cr[k] = a_r - tr;
+        ci[k] = a_i - ti;
+        ar[k] = a_r + tr;
+        ai[k] = a_i + ti;
+        tr = d_r * w3r[k] - d_i * w3i[k];
+        ti = d_r * w3i[k] + d_i * w3r[k];
+        dr[k] = b_r - tr;
+        di[k] = b_i - ti;
+        br[k] = b_r + tr;
+        bi[k] = b_i + ti;
     }
+}
+
+/* Stages of spans len and 2 len on groups [from, to) of span 2 len: m butterflies from q of each
+   group with twiddles w (6 runs of at least m: w1r, w1i, w2r, w2i, w3r, w3i; see road_butterflies2). */
+static void road_fft_stage_pair(double *re, double *im, size_t from, size_t to, size_t len,
+                                size_t q, size_t m, double *const w[6])
+{
+    const size_t half = len >> 1;
+    size_t i;
+    for (i = from + q; i < to; i += 2 * len)
+        road_butterflies2(re + i, im + i, re + i + half, im + i + half, re + i + len,
+                          im + i + len, re + i + len + half, im + i + len + half, w[0], w[1],
+                          w[2], w[3], w[4], w[5], m);
+}
+
+/* Stage of span len on groups [from, to): m butterflies from q of each group, twiddles wr, wi. */
+static void road_fft_stage(double *re, double *im, size_t from, size_t to, size_t len, size_t q,
+                           size_t m, const double *wr, const double *wi)
+{
+    const size_t half = len >> 1;
+    size_t i;
+    for (i = from + q; i < to; i += len)
+        road_butterflies(re + i, im + i, re + i + half, im + i + half, wr, wi, m);
 }
 
 /*
@@ -288,20 +335,52 @@ static void road_fft_stage(double *re, double *im, size_t n, const double *cos_t
  * x_j = sum_k X_k exp(+2 pi i j k / n). Iterative radix-2, decimation in time; the input
  * must already be in bit-reversed order (road_generate writes it there).
  * Stages up to span ROAD_FFT_BLOCK run block by block while the block is in cache;
- * only the wider stages stream through the whole arrays. `twiddles`: scratch of
- * 2 ROAD_TWIDDLE_RUN doubles.
+ * only the wider stages stream through the whole arrays. Stages go two at a time
+ * (road_butterflies2), an odd one last alone. `twiddles`: scratch of 2 ROAD_FFT_BLOCK doubles.
  */
 #define ROAD_FFT_BLOCK 4096
+#define ROAD_TWIDDLE_RUN 1024 /* wide stages: twiddles looked up a run at a time */
 static void road_ifft(double *re, double *im, size_t n, const double *cos_table, double *twiddles)
 {
     const size_t block = n < ROAD_FFT_BLOCK ? n : ROAD_FFT_BLOCK;
-    double *wr = twiddles, *wi = twiddles + ROAD_TWIDDLE_RUN;
-    size_t i, len;
-    for (i = 0; i < n; i += block)
-        for (len = 2; len <= block; len <<= 1)
-            road_fft_stage(re, im, n, cos_table, i, i + block, len, wr, wi);
-    for (len = 2 * block; len <= n; len <<= 1)
-        road_fft_stage(re, im, n, cos_table, 0, n, len, wr, wi);
+    double *wr = twiddles, *wi = twiddles + ROAD_FFT_BLOCK, *w[6];
+    size_t i, k, k0, len;
+    /* the block stages' twiddles, looked up once rather than per block: span len's at len/2 - 1 */
+    for (len = 2; len <= block; len <<= 1)
+        for (k = 0; k < len / 2; k++)
+            road_twiddle(cos_table, n, k * (n / len), &wr[len / 2 - 1 + k], &wi[len / 2 - 1 + k]);
+    for (i = 0; i < n; i += block) {
+        for (len = 2; 2 * len <= block; len <<= 2) {
+            w[0] = wr + len / 2 - 1;
+            w[1] = wi + len / 2 - 1;
+            w[2] = wr + len - 1;
+            w[3] = wi + len - 1;
+            w[4] = w[2] + len / 2;
+            w[5] = w[3] + len / 2;
+            road_fft_stage_pair(re, im, i, i + block, len, 0, len / 2, w);
+        }
+        if (len <= block)
+            road_fft_stage(re, im, i, i + block, len, 0, len / 2, wr + len / 2 - 1, wi + len / 2 - 1);
+    }
+    for (k = 0; k < 6; k++) /* the block table is done with */
+        w[k] = twiddles + k * ROAD_TWIDDLE_RUN;
+    for (len = 2 * block; len <= n; len <<= 2) {
+        const size_t half = len >> 1, stride = n / len, pair = 2 * len <= n;
+        for (k0 = 0; k0 < half; k0 += ROAD_TWIDDLE_RUN) {
+            const size_t m = half - k0 < ROAD_TWIDDLE_RUN ? half - k0 : ROAD_TWIDDLE_RUN;
+            for (k = 0; k < m; k++) {
+                road_twiddle(cos_table, n, (k0 + k) * stride, &w[0][k], &w[1][k]);
+                if (pair) { /* span 2 len: butterflies k0 + k and half + k0 + k */
+                    road_twiddle(cos_table, n, (k0 + k) * (stride / 2), &w[2][k], &w[3][k]);
+                    road_twiddle(cos_table, n, (half + k0 + k) * (stride / 2), &w[4][k], &w[5][k]);
+                }
+            }
+            if (pair)
+                road_fft_stage_pair(re, im, 0, n, len, k0, m, w);
+            else
+                road_fft_stage(re, im, 0, n, len, k0, m, w[0], w[1]);
+        }
+    }
 }
 
 /* ---------------------------------------------------------------- generate */
@@ -333,7 +412,7 @@ ROAD_API int road_generate(const RoadSpec *spec, const RoadAllocator *a, RoadPro
     p->dh = (double *)road_calloc(a, n, sizeof(double));
     p->d2h = (double *)road_calloc(a, n, sizeof(double));
     /* imaginary part of the h'' transform, then the cosine table, then the FFT's twiddles */
-    scratch = (double *)road_calloc(a, n + n / 4 + 1 + 2 * ROAD_TWIDDLE_RUN, sizeof(double));
+    scratch = (double *)road_calloc(a, n + n / 4 + 1 + 2 * ROAD_FFT_BLOCK, sizeof(double));
     if (!p->h || !p->dh || !p->d2h || !scratch) {
         road_dealloc(a, scratch);
         road_free(p, a);
