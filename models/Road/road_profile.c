@@ -269,7 +269,7 @@ static void road_butterflies(double *restrict ra, double *restrict ia, double *r
  * with w2, b-d with w3). Each butterfly is the same operations as in road_butterflies, on the
  * same inputs; the points are loaded and stored once for both stages.
  */
-static void road_butterflies2(double *restrict ar, double *restrict ai, double *restrict br,
+static inline void road_butterflies2(double *restrict ar, double *restrict ai, double *restrict br,
                               double *restrict bi, double *restrict cr, double *restrict ci,
                               double *restrict dr, double *restrict di,
                               const double *restrict w1r, const double *restrict w1i,
@@ -314,6 +314,13 @@ static void road_fft_stage_pair(double *re, double *im, size_t from, size_t to, 
 {
     const size_t half = len >> 1;
     size_t i;
+    if (m == 1) { /* spans 2 and 4: one butterfly per call, let the compiler see that */
+        for (i = from + q; i < to; i += 2 * len)
+            road_butterflies2(re + i, im + i, re + i + half, im + i + half, re + i + len,
+                              im + i + len, re + i + len + half, im + i + len + half, w[0], w[1],
+                              w[2], w[3], w[4], w[5], 1);
+        return;
+    }
     for (i = from + q; i < to; i += 2 * len)
         road_butterflies2(re + i, im + i, re + i + half, im + i + half, re + i + len,
                           im + i + len, re + i + len + half, im + i + len + half, w[0], w[1],
