@@ -269,12 +269,14 @@ static void road_butterflies(double *restrict ra, double *restrict ia, double *r
  * with w2, b-d with w3). Each butterfly is the same operations as in road_butterflies, on the
  * same inputs; the points are loaded and stored once for both stages.
  */
-static inline void road_butterflies2(double *restrict ar, double *restrict ai, double *restrict br,
-                              double *restrict bi, double *restrict cr, double *restrict ci,
-                              double *restrict dr, double *restrict di,
-                              const double *restrict w1r, const double *restrict w1i,
-                              const double *restrict w2r, const double *restrict w2i,
-                              const double *restrict w3r, const double *restrict w3i, size_t m)
+static inline void road_butterflies2(double *restrict ar, double *restrict ai,
+                                     double *restrict br, double *restrict bi,
+                                     double *restrict cr, double *restrict ci,
+                                     double *restrict dr, double *restrict di,
+                                     const double *restrict w1r, const double *restrict w1i,
+                                     const double *restrict w2r, const double *restrict w2i,
+                                     const double *restrict w3r, const double *restrict w3i,
+                                     size_t m)
 {
     size_t k;
     for (k = 0; k < m; k++) {
@@ -314,7 +316,7 @@ static void road_fft_stage_pair(double *re, double *im, size_t from, size_t to, 
 {
     const size_t half = len >> 1;
     size_t i;
-    if (m == 1) { /* spans 2 and 4: one butterfly per call, let the compiler see that */
+    if (m == 1) { /* spans 2 and 4: a constant m = 1 lets the compiler drop the loop's vector set-up */
         for (i = from + q; i < to; i += 2 * len)
             road_butterflies2(re + i, im + i, re + i + half, im + i + half, re + i + len,
                               im + i + len, re + i + len + half, im + i + len + half, w[0], w[1],
@@ -366,8 +368,9 @@ static void road_ifft(double *re, double *im, size_t n, const double *cos_table,
             w[5] = w[3] + len / 2;
             road_fft_stage_pair(re, im, i, i + block, len, 0, len / 2, w);
         }
-        if (len <= block)
-            road_fft_stage(re, im, i, i + block, len, 0, len / 2, wr + len / 2 - 1, wi + len / 2 - 1);
+        if (len <= block) /* odd number of block stages */
+            road_fft_stage(re, im, i, i + block, len, 0, len / 2, wr + len / 2 - 1,
+                           wi + len / 2 - 1);
     }
     for (k = 0; k < 6; k++) /* the block table is done with */
         w[k] = twiddles + k * ROAD_TWIDDLE_RUN;
