@@ -349,6 +349,92 @@ def test_golden_values_pin_prng_and_phases(harness):
             assert abs(g - r) < 1e-12 * np.abs(arr).max(), j
 
 
+def splitmix64_uniforms(seed, count):
+    """The library's phase draws: splitmix64 from state seed (as uint32), top 53 bits."""
+    mask, state, out = 2 ** 64 - 1, seed & 0xFFFFFFFF, []
+    for _ in range(count):
+        state = (state + 0x9E3779B97F4A7C15) & mask
+        z = state
+        z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & mask
+        z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & mask
+        out.append(float((z ^ (z >> 31)) >> 11) * (1.0 / 9007199254740992.0))
+    return out
+
+
+def psd_libm(spec, n):
+    """S(n) as the library computes it, with the same libm pow (math.pow) for the same rounding."""
+    nn = max(n, spec.get("n_co", 0.0))
+    if spec["form"] == "single":
+        return spec["G"] * math.pow(nn, -spec["p"])
+    if spec["form"] == "two":
+        slope = -spec["p1"] if nn <= spec["n0"] else -spec["p2"]
+        return spec["G"] * math.pow(nn / spec["n0"], slope)
+    return math.ldexp(16e-6, 2 * (spec["class"] - 1)) * math.pow(nn / 0.1, -2.0)
+
+
+def textbook_ifft(re, im):
+    """Unscaled inverse radix-2 FFT: bit-reversal permutation, then spans 2, 4, ..., N, one
+    stage at a time, each butterfly the library's IEEE operations (numpy, no fused multiply-add)
+    with its twiddles (quarter-wave table of libm cos and sin)."""
+    n = len(re)
+    bits = n.bit_length() - 1
+    rev = np.array([int(format(i, f"0{bits}b")[::-1], 2) for i in range(n)])
+    re, im = re[rev].copy(), im[rev].copy()
+    q = n // 4
+    c = [math.cos(math.tau * j / n) if 2 * j <= q else math.sin(math.tau * (q - j) / n)
+         for j in range(q + 1)]
+    span = 2
+    while span <= n:
+        half = span // 2
+        m = [k * (n // span) for k in range(half)]
+        wr = np.array([c[j] if j <= q else -c[n // 2 - j] for j in m])
+        wi = np.array([c[q - j] if j <= q else c[j - q] for j in m])
+        r, i = re.reshape(-1, 2, half), im.reshape(-1, 2, half)  # views: [group, a | b, k]
+        tr = r[:, 1] * wr - i[:, 1] * wi
+        ti = r[:, 1] * wi + i[:, 1] * wr
+        r[:, 1] = r[:, 0] - tr
+        i[:, 1] = i[:, 0] - ti
+        r[:, 0] = r[:, 0] + tr
+        i[:, 0] = i[:, 0] + ti
+        span *= 2
+    return re, im
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [
+        dict(SINGLE, length=100, seed=-3),  # 2^11 points: an odd number of stages, one block
+        dict(TWO, n_co=0.0, length=400),  # 2^13: one stage wider than the block
+        dict(ISO_C, length=1200, ds=0.04, seed=2 ** 31 - 1),  # 2^15: three wider stages
+    ],
+)
+def test_grid_is_bit_identical_to_textbook_transform(harness, spec):
+    """The grid is exactly the documented construction: phases k = 1, 2, ... from splitmix64,
+    spectrum packed as in road_generate, and a plain radix-2 transform. However the library
+    orders its butterflies, memory and loops, every output bit must be the same."""
+    hdr, h, dh, d2h = harness.gen(spec)
+    n, ds = int(hdr["n"]), spec["ds"]
+    period = n * ds
+    dn = 1.0 / period
+    re1, im1, re2, im2 = (np.zeros(n) for _ in range(4))
+    for k, u in enumerate(splitmix64_uniforms(spec["seed"], n // 2 - 1), start=1):
+        nk = k / period
+        amp = math.sqrt(2.0 * psd_libm(spec, nk) * dn)
+        phi = math.tau * u
+        w = math.tau * nk
+        xr, xi = amp * math.cos(phi), amp * math.sin(phi)
+        re1[k] = 0.5 * (1.0 - w) * xr
+        im1[k] = 0.5 * (1.0 - w) * xi
+        re1[n - k] = 0.5 * (1.0 + w) * xr
+        im1[n - k] = -0.5 * (1.0 + w) * xi
+        re2[k] = -w * w * xr
+        im2[k] = -w * w * xi
+    h_ref, dh_ref = textbook_ifft(re1, im1)
+    d2h_ref, _ = textbook_ifft(re2, im2)
+    for got, ref in ((h, h_ref), (dh, dh_ref), (d2h, d2h_ref)):
+        assert got.tobytes() == ref.tobytes()
+
+
 # ---------------------------------------------------------------- invalid specs
 
 
