@@ -348,7 +348,8 @@ static void road_fft_stage(double *re, double *im, size_t from, size_t to, size_
  * (road_butterflies2), an odd one last alone. `twiddles`: scratch of 2 ROAD_FFT_BLOCK doubles.
  */
 #define ROAD_FFT_BLOCK 4096
-#define ROAD_TWIDDLE_RUN 1024 /* wide stages: twiddles looked up a run at a time */
+/* wide stages: twiddles looked up a run at a time, 6 runs in the 2 ROAD_FFT_BLOCK doubles */
+#define ROAD_TWIDDLE_RUN 1024
 static void road_ifft(double *re, double *im, size_t n, const double *cos_table, double *twiddles)
 {
     const size_t block = n < ROAD_FFT_BLOCK ? n : ROAD_FFT_BLOCK;
