@@ -204,10 +204,12 @@ static int road_check_spec(const RoadSpec *s, size_t *n_out, char *err, size_t e
 
 /* ---------------------------------------------------------- PRNG and FFT */
 
+#define ROAD_SPLITMIX_GAMMA UINT64_C(0x9E3779B97F4A7C15)
+
 /* splitmix64: integer-only, so the phase sequence is identical on every platform */
 static uint64_t road_splitmix64(uint64_t *state)
 {
-    uint64_t z = (*state += UINT64_C(0x9E3779B97F4A7C15));
+    uint64_t z = (*state += ROAD_SPLITMIX_GAMMA);
     z = (z ^ (z >> 30)) * UINT64_C(0xBF58476D1CE4E5B9);
     z = (z ^ (z >> 27)) * UINT64_C(0x94D049BB133111EB);
     return z ^ (z >> 31);
@@ -262,57 +264,134 @@ static void road_butterflies(double *restrict ra, double *restrict ia, double *r
 }
 
 /*
- * One radix-2 stage with butterflies of span len on points [from, to). The twiddles of a run of
- * up to ROAD_TWIDDLE_RUN butterflies are looked up once into wr, wi (that many each), then
- * applied to every group of the stage.
+ * Two stages at once on the points a, b, c, d = q, q + half, q + len, q + len + half of a group
+ * of span 2 len, for m consecutive q: span len (a-b and c-d, twiddles w1), then span 2 len (a-c
+ * with w2, b-d with w3). Each butterfly is the same operations as in road_butterflies, on the
+ * same inputs; the points are loaded and stored once for both stages.
  */
-#define ROAD_TWIDDLE_RUN 1024
-static void road_fft_stage(double *re, double *im, size_t n, const double *cos_table,
-                           size_t from, size_t to, size_t len, double *wr, double *wi)
+static inline void road_butterflies2(double *restrict ar, double *restrict ai,
+                                     double *restrict br, double *restrict bi,
+                                     double *restrict cr, double *restrict ci,
+                                     double *restrict dr, double *restrict di,
+                                     const double *restrict w1r, const double *restrict w1i,
+                                     const double *restrict w2r, const double *restrict w2i,
+                                     const double *restrict w3r, const double *restrict w3i,
+                                     size_t m)
 {
-    const size_t half = len >> 1, stride = n / len;
-    size_t i, k, k0;
-    for (k0 = 0; k0 < half; k0 += ROAD_TWIDDLE_RUN) {
-        const size_t m = half - k0 < ROAD_TWIDDLE_RUN ? half - k0 : ROAD_TWIDDLE_RUN;
-        for (k = 0; k < m; k++)
-            road_twiddle(cos_table, n, (k0 + k) * stride, &wr[k], &wi[k]);
-        for (i = from + k0; i < to; i += len)
-            road_butterflies(re + i, im + i, re + i + half, im + i + half, wr, wi, m);
+    size_t k;
+    for (k = 0; k < m; k++) {
+        double a_r = ar[k], a_i = ai[k], b_r = br[k], b_i = bi[k];
+        double c_r = cr[k], c_i = ci[k], d_r = dr[k], d_i = di[k];
+        double tr = b_r * w1r[k] - b_i * w1i[k];
+        double ti = b_r * w1i[k] + b_i * w1r[k];
+        b_r = a_r - tr;
+        b_i = a_i - ti;
+        a_r += tr;
+        a_i += ti;
+        tr = d_r * w1r[k] - d_i * w1i[k];
+        ti = d_r * w1i[k] + d_i * w1r[k];
+        d_r = c_r - tr;
+        d_i = c_i - ti;
+        c_r += tr;
+        c_i += ti;
+        tr = c_r * w2r[k] - c_i * w2i[k];
+        ti = c_r * w2i[k] + c_i * w2r[k];
+        cr[k] = a_r - tr;
+        ci[k] = a_i - ti;
+        ar[k] = a_r + tr;
+        ai[k] = a_i + ti;
+        tr = d_r * w3r[k] - d_i * w3i[k];
+        ti = d_r * w3i[k] + d_i * w3r[k];
+        dr[k] = b_r - tr;
+        di[k] = b_i - ti;
+        br[k] = b_r + tr;
+        bi[k] = b_i + ti;
     }
+}
+
+/* Stages of spans len and 2 len on groups [from, to) of span 2 len: m butterflies from q of each
+   group with twiddles w (6 runs of at least m: w1r, w1i, w2r, w2i, w3r, w3i; see road_butterflies2). */
+static void road_fft_stage_pair(double *re, double *im, size_t from, size_t to, size_t len,
+                                size_t q, size_t m, double *const w[6])
+{
+    const size_t half = len >> 1;
+    size_t i;
+    if (m == 1) { /* spans 2 and 4: a constant m = 1 lets the compiler drop the loop's vector set-up */
+        for (i = from + q; i < to; i += 2 * len)
+            road_butterflies2(re + i, im + i, re + i + half, im + i + half, re + i + len,
+                              im + i + len, re + i + len + half, im + i + len + half, w[0], w[1],
+                              w[2], w[3], w[4], w[5], 1);
+        return;
+    }
+    for (i = from + q; i < to; i += 2 * len)
+        road_butterflies2(re + i, im + i, re + i + half, im + i + half, re + i + len,
+                          im + i + len, re + i + len + half, im + i + len + half, w[0], w[1],
+                          w[2], w[3], w[4], w[5], m);
+}
+
+/* Stage of span len on groups [from, to): m butterflies from q of each group, twiddles wr, wi. */
+static void road_fft_stage(double *re, double *im, size_t from, size_t to, size_t len, size_t q,
+                           size_t m, const double *wr, const double *wi)
+{
+    const size_t half = len >> 1;
+    size_t i;
+    for (i = from + q; i < to; i += len)
+        road_butterflies(re + i, im + i, re + i + half, im + i + half, wr, wi, m);
 }
 
 /*
  * In-place unscaled inverse DFT of n = 2^m >= 4 points in split form:
- * x_j = sum_k X_k exp(+2 pi i j k / n). Iterative radix-2, decimation in time.
+ * x_j = sum_k X_k exp(+2 pi i j k / n). Iterative radix-2, decimation in time; the input
+ * must already be in bit-reversed order (road_generate writes it there).
  * Stages up to span ROAD_FFT_BLOCK run block by block while the block is in cache;
- * only the wider stages stream through the whole arrays. `twiddles`: scratch of
- * 2 ROAD_TWIDDLE_RUN doubles.
+ * only the wider stages stream through the whole arrays. Stages go two at a time
+ * (road_butterflies2), an odd one last alone. `twiddles`: scratch of 2 ROAD_FFT_BLOCK doubles.
  */
 #define ROAD_FFT_BLOCK 4096
+/* wide stages: twiddles looked up a run at a time, 6 runs in the 2 ROAD_FFT_BLOCK doubles */
+#define ROAD_TWIDDLE_RUN 1024
 static void road_ifft(double *re, double *im, size_t n, const double *cos_table, double *twiddles)
 {
     const size_t block = n < ROAD_FFT_BLOCK ? n : ROAD_FFT_BLOCK;
-    double *wr = twiddles, *wi = twiddles + ROAD_TWIDDLE_RUN;
-    size_t i, j, len;
-    for (i = 1, j = 0; i < n; i++) { /* bit-reversal permutation */
-        size_t bit = n >> 1;
-        for (; j & bit; bit >>= 1)
-            j ^= bit;
-        j ^= bit;
-        if (i < j) {
-            double t = re[i];
-            re[i] = re[j];
-            re[j] = t;
-            t = im[i];
-            im[i] = im[j];
-            im[j] = t;
+    double *wr = twiddles, *wi = twiddles + ROAD_FFT_BLOCK, *w[6];
+    size_t i, k, k0, len;
+    /* the block stages' twiddles, looked up once rather than per block: span len's at len/2 - 1 */
+    for (len = 2; len <= block; len <<= 1)
+        for (k = 0; k < len / 2; k++)
+            road_twiddle(cos_table, n, k * (n / len), &wr[len / 2 - 1 + k], &wi[len / 2 - 1 + k]);
+    for (i = 0; i < n; i += block) {
+        for (len = 2; 2 * len <= block; len <<= 2) {
+            w[0] = wr + len / 2 - 1;
+            w[1] = wi + len / 2 - 1;
+            w[2] = wr + len - 1;
+            w[3] = wi + len - 1;
+            w[4] = w[2] + len / 2;
+            w[5] = w[3] + len / 2;
+            road_fft_stage_pair(re, im, i, i + block, len, 0, len / 2, w);
+        }
+        if (len <= block) /* odd number of block stages */
+            road_fft_stage(re, im, i, i + block, len, 0, len / 2, wr + len / 2 - 1,
+                           wi + len / 2 - 1);
+    }
+    for (k = 0; k < 6; k++) /* the block table is done with */
+        w[k] = twiddles + k * ROAD_TWIDDLE_RUN;
+    for (len = 2 * block; len <= n; len <<= 2) {
+        const size_t half = len >> 1, stride = n / len, pair = 2 * len <= n;
+        for (k0 = 0; k0 < half; k0 += ROAD_TWIDDLE_RUN) {
+            const size_t m = half - k0 < ROAD_TWIDDLE_RUN ? half - k0 : ROAD_TWIDDLE_RUN;
+            for (k = 0; k < m; k++) {
+                road_twiddle(cos_table, n, (k0 + k) * stride, &w[0][k], &w[1][k]);
+                if (pair) { /* span 2 len: butterflies k0 + k and half + k0 + k */
+                    road_twiddle(cos_table, n, (k0 + k) * (stride / 2), &w[2][k], &w[3][k]);
+                    road_twiddle(cos_table, n, (half + k0 + k) * (stride / 2), &w[4][k], &w[5][k]);
+                }
+            }
+            if (pair)
+                road_fft_stage_pair(re, im, 0, n, len, k0, m, w);
+            else
+                road_fft_stage(re, im, 0, n, len, k0, m, w[0], w[1]);
         }
     }
-    for (i = 0; i < n; i += block)
-        for (len = 2; len <= block; len <<= 1)
-            road_fft_stage(re, im, n, cos_table, i, i + block, len, wr, wi);
-    for (len = 2 * block; len <= n; len <<= 1)
-        road_fft_stage(re, im, n, cos_table, 0, n, len, wr, wi);
 }
 
 /* ---------------------------------------------------------------- generate */
@@ -322,8 +401,8 @@ ROAD_API int road_generate(const RoadSpec *spec, const RoadAllocator *a, RoadPro
 {
     RoadProfile *p;
     double *scratch, dn;
-    size_t n = 0, k;
-    uint64_t rng;
+    size_t n = 0, k, j, o, bad = 0;
+    uint64_t seed;
     int st;
 
     if (!out)
@@ -344,7 +423,7 @@ ROAD_API int road_generate(const RoadSpec *spec, const RoadAllocator *a, RoadPro
     p->dh = (double *)road_calloc(a, n, sizeof(double));
     p->d2h = (double *)road_calloc(a, n, sizeof(double));
     /* imaginary part of the h'' transform, then the cosine table, then the FFT's twiddles */
-    scratch = (double *)road_calloc(a, n + n / 4 + 1 + 2 * ROAD_TWIDDLE_RUN, sizeof(double));
+    scratch = (double *)road_calloc(a, n + n / 4 + 1 + 2 * ROAD_FFT_BLOCK, sizeof(double));
     if (!p->h || !p->dh || !p->d2h || !scratch) {
         road_dealloc(a, scratch);
         road_free(p, a);
@@ -352,42 +431,61 @@ ROAD_API int road_generate(const RoadSpec *spec, const RoadAllocator *a, RoadPro
                          "road_generate: out of memory for %lu grid points (%.15g MiB)",
                          (unsigned long)n, 34.0 * (double)n / 1048576.0);
     }
-    /* zero explicitly, as in road_new_profile */
-    memset(p->h, 0, n * sizeof(double));
-    memset(p->dh, 0, n * sizeof(double));
-    memset(p->d2h, 0, n * sizeof(double));
-    memset(scratch, 0, n * sizeof(double));
+    /* The loop below writes every point except inputs 0 and N/2 (positions 0 and 1): zero
+     * those explicitly, as in road_new_profile. */
+    p->h[0] = p->h[1] = p->dh[0] = p->dh[1] = 0.0;
+    p->d2h[0] = p->d2h[1] = scratch[0] = scratch[1] = 0.0;
 
     /*
      * X_k = A_k e^{i phi_k} for k = 1..N/2-1. Transform 1 packs two real signals:
      * h (Hermitian spectrum X/2) and h' (spectrum i w X/2, w = 2 pi n_k) as h + i h',
      * so Z_k = X_k (1 - w)/2 and Z_{N-k} = conj(X_k) (1 + w)/2. Transform 2 is
      * one-sided -w^2 X_k, whose real part is h''.
+     * Each value goes straight to its bit-reversed position, where road_ifft wants it, and the
+     * loop runs over the positions in order: even position j holds Z_k, k = r(j) < N/2 (r
+     * reverses log2 N bits); odd position 3 o - 1 - j, in the same octave [o, 2o) as j, holds
+     * Z_{N-k}, since r(N-k) = N-1 - r(k-1). Odd positions of transform 2 hold its zeros
+     * (k >= N/2). The k-th phase is splitmix64's k-th draw, which needs only the state after
+     * k - 1 draws, seed + (k - 1) gamma: so any order gives the same phases.
      */
     dn = 1.0 / p->period;
-    rng = (uint64_t)(uint32_t)spec->seed;
-    for (k = 1; k < n / 2; k++) {
-        double nk = (double)k / p->period;
-        double S = road_psd(spec, nk);
-        double A = sqrt(2.0 * S * dn);
-        double phi = ROAD_TWO_PI * road_uniform(&rng);
-        double w = ROAD_TWO_PI * nk;
-        double xr = A * cos(phi), xi = A * sin(phi);
-        if (!isfinite(A)) {
-            road_dealloc(a, scratch);
-            road_free(p, a);
-            return road_fail(err, err_len, ROAD_EINVAL,
-                             "road spec: S(n = %.15g cycles/m) = %.15g is not finite; "
-                             "allowed: G and slopes that keep S finite over the grid "
-                             "wavenumbers %.15g..%.15g cycles/m", nk, S, dn,
-                             (double)(n / 2 - 1) * dn);
+    seed = (uint64_t)(uint32_t)spec->seed;
+    for (o = 2, k = 0; o < n; o <<= 1)
+        for (j = o; j < 2 * o; j += 2) {
+            const size_t m = 3 * o - 1 - j;
+            size_t bit = n >> 2;
+            double nk, S, A, phi, w, xr, xi;
+            uint64_t rng;
+            for (; k & bit; bit >>= 1) /* k = r(j): j / 2 bit-reversed in log2 N - 1 bits */
+                k ^= bit;
+            k ^= bit;
+            nk = (double)k / p->period;
+            S = road_psd(spec, nk);
+            A = sqrt(2.0 * S * dn);
+            rng = seed + (uint64_t)(k - 1) * ROAD_SPLITMIX_GAMMA;
+            phi = ROAD_TWO_PI * road_uniform(&rng);
+            w = ROAD_TWO_PI * nk;
+            xr = A * cos(phi);
+            xi = A * sin(phi);
+            if (!isfinite(A) && (bad == 0 || k < bad))
+                bad = k; /* reported below: the lowest such k */
+            p->h[j] = 0.5 * (1.0 - w) * xr;
+            p->dh[j] = 0.5 * (1.0 - w) * xi;
+            p->h[m] = 0.5 * (1.0 + w) * xr;
+            p->dh[m] = -0.5 * (1.0 + w) * xi;
+            p->d2h[j] = -w * w * xr;
+            scratch[j] = -w * w * xi;
+            p->d2h[j + 1] = scratch[j + 1] = 0.0;
         }
-        p->h[k] = 0.5 * (1.0 - w) * xr;
-        p->dh[k] = 0.5 * (1.0 - w) * xi;
-        p->h[n - k] = 0.5 * (1.0 + w) * xr;
-        p->dh[n - k] = -0.5 * (1.0 + w) * xi;
-        p->d2h[k] = -w * w * xr;
-        scratch[k] = -w * w * xi;
+    if (bad) {
+        const double nk = (double)bad / p->period;
+        road_dealloc(a, scratch);
+        road_free(p, a);
+        return road_fail(err, err_len, ROAD_EINVAL,
+                         "road spec: S(n = %.15g cycles/m) = %.15g is not finite; "
+                         "allowed: G and slopes that keep S finite over the grid "
+                         "wavenumbers %.15g..%.15g cycles/m", nk, road_psd(spec, nk), dn,
+                         (double)(n / 2 - 1) * dn);
     }
     road_cos_table(scratch + n, n);
     road_ifft(p->h, p->dh, n, scratch + n, scratch + n + n / 4 + 1);
