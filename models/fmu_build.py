@@ -489,6 +489,8 @@ def variables_header(model: Model) -> str:
     for k, v in enumerate(model.variables):
         index[v.vr] = k
     out.append("static const int FMU_VR_INDEX[] = {" + ", ".join(map(str, index)) + "};")
+    out.append("static const FmuAccess FMU_ACCESS[] = {" + ", ".join(
+        _c_access(model, model.variables[k], masks) if k >= 0 else "{0, 0, 0u}" for k in index) + "};")
     position = {v.name: k for k, v in enumerate(model.variables)}
     limits = [f"{{{k}, {position[v.limit]}}}" for k, v in enumerate(model.variables) if v.limit]
     out.append(f"enum {{ FMU_N_LIMITS = {len(limits)} }};")
@@ -512,6 +514,24 @@ def variables_header(model: Model) -> str:
                    + ", ".join(str(real[f"der({s})"]) for s in model.states) + "};")
     out += ["", "#endif", ""]
     return "\n".join(out)
+
+
+def _c_access(model: Model, v: Variable, masks: dict[str, int]) -> str:
+    """FMU_ACCESS's entry of a variable: what the value calls check of it (FmuAccess in fmu_model.h)."""
+    flags = [f"FMU_ACCESS_TYPE({C_TYPE[v.basic_type]})"]
+    if v.causality not in ("parameter", "input"):
+        flags.append("FMU_ACCESS_COMPUTED")
+    if v.causality == "output":
+        flags.append("FMU_ACCESS_OUTPUT")
+        if not masks[v.name]:
+            flags.append("FMU_ACCESS_NO_INPUTS")
+    if _is_generated(model, v):
+        flags.append("FMU_ACCESS_STATE")
+    if _is_result(model, v):
+        flags.append("FMU_ACCESS_RESULT")
+    if _is_continuous_input(v):
+        flags.append("FMU_ACCESS_CONTINUOUS_INPUT")
+    return f"{{{' | '.join(flags)}, {v.slot}, {masks[v.name]:#x}u}}"
 
 
 def input_masks(model: Model) -> dict[str, int]:
@@ -561,7 +581,7 @@ def amalgamation(model: Model) -> str:
 static const FmuModel fmu_model = {{
     {_c_string(model.name)}, {_c_string(model.guid)},
     FMU_VARIABLES, sizeof FMU_VARIABLES / sizeof FMU_VARIABLES[0],
-    FMU_VR_INDEX, sizeof FMU_VR_INDEX / sizeof FMU_VR_INDEX[0],
+    FMU_VR_INDEX, FMU_ACCESS, sizeof FMU_VR_INDEX / sizeof FMU_VR_INDEX[0],
     FMU_N_REAL, FMU_N_INTEGER, FMU_N_BOOLEAN, FMU_N_STRING,
     FMU_N_STATES, FMU_N_DISCRETE, {step},
     {"FMU_STATE_SLOTS, FMU_DERIVATIVE_SLOTS" if model.states else "NULL, NULL"}, FMU_N_EVENT_INDICATORS,

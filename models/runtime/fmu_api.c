@@ -96,8 +96,11 @@ fmi2Status fmi2Reset(fmi2Component c) {
    point, so the type is a constant there and its switches fold. */
 static FMU_INLINE fmi2Status fmu_get_values(fmi2Component c, const char *call, FmuType type,
                                             const fmi2ValueReference vr[], size_t n, void *values) {
+    const FmuAccess *access = fmu_the_model()->access;
     fmi2Status status = fmi2OK;
-    int running;
+    uint32_t full = 0, alone = 0; /* the flags of the variables that need every output, or the state outputs only */
+    uint64_t inputs = 0;          /* the inputs the computed ones depend on */
+    int running, bad = 0;
     INSTANCE(c);
     REQUIRE(call, LEGAL_GET);
     REQUIRE_ARG(n == 0 || (vr && values), call, "vr and value");
@@ -105,27 +108,39 @@ static FMU_INLINE fmi2Status fmu_get_values(fmi2Component c, const char *call, F
         status = fmu_before_get(m, call);
         if (status > fmi2Warning) return status;
     }
-    running = (m->state & FMU_RUNNING) != 0;
+    /* Every variable checked, and what they need made current once for them all (by the
+       contract of state_outputs, the same values as variable by variable). */
     for (size_t k = 0; k < n; k++) {
-        const FmuVariable *v = fmu_variable(m, vr[k], type, call);
-        if (!v) return fmi2Error;
-        if (running && fmu_outdated(m, v)) {
-            if (fmu_state_output(v)) {
-                fmu_update_state_outputs(m);
-            } else {
-                status = fmu_worst(status, fmu_update_outputs(m, call));
-                if (status > fmi2Warning) return status;
-            }
+        const FmuAccess *a = fmu_access(m, vr[k], type, call);
+        if (!a) return fmi2Error;
+        if (model_hooks.state_outputs && (a->flags & FMU_ACCESS_NO_INPUTS)) {
+            alone |= a->flags;
+        } else {
+            full |= a->flags;
+            if (a->flags & FMU_ACCESS_COMPUTED) inputs |= a->inputs;
         }
-        if (m->states_unexposed && fmu_is_state_variable(fmu_the_model(), v) && m->prepared && m->state != FMU_ERROR) {
-            status = fmu_worst(status, fmu_expose_states(m, call));
-            if (status > fmi2Warning) return status;
-        }
-        fmu_copy_out(m, v, values, k);
-        /* a computed Real that is NaN or infinite is refused here, where it would be handed out */
-        if (type == FMU_REAL && !isfinite(((fmi2Real *)values)[k]) && (running || m->state == FMU_INITIALIZATION_MODE))
-            if (fmu_is_result(fmu_the_model(), v)) return fmu_refuse_nonfinite(m, v, call);
     }
+    running = (m->state & FMU_RUNNING) != 0;
+    if (running && (full & FMU_ACCESS_COMPUTED) && (m->outputs_stale || (inputs & m->inputs_changed))) {
+        status = fmu_worst(status, fmu_update_outputs(m, call));
+        if (status > fmi2Warning) return status;
+    } else if (running && alone) {
+        fmu_update_state_outputs(m);
+    }
+    if ((full & FMU_ACCESS_STATE) && m->states_unexposed && m->prepared && m->state != FMU_ERROR) {
+        status = fmu_worst(status, fmu_expose_states(m, call));
+        if (status > fmi2Warning) return status;
+    }
+    for (size_t k = 0; k < n; k++) {
+        const FmuAccess *a = &access[vr[k]];
+        fmu_copy_out(m, type, a->slot, values, k);
+        if (type == FMU_REAL) bad |= (a->flags & FMU_ACCESS_RESULT) && !isfinite(((fmi2Real *)values)[k]);
+    }
+    /* a computed Real that is NaN or infinite is refused here, where it would be handed out */
+    if (bad && (running || m->state == FMU_INITIALIZATION_MODE))
+        for (size_t k = 0; k < n; k++)
+            if ((access[vr[k]].flags & FMU_ACCESS_RESULT) && !isfinite(((fmi2Real *)values)[k]))
+                return fmu_refuse_nonfinite(m, fmu_variable_of(vr[k]), call);
     return status;
 }
 
@@ -136,8 +151,27 @@ static FMU_INLINE fmi2Status fmu_set_values(fmi2Component c, const char *call, F
     REQUIRE(call, LEGAL_SET);
     REQUIRE_ARG(n == 0 || (vr && values), call, "vr and value");
     for (size_t k = 0; k < n; k++) {
-        const FmuVariable *v = fmu_variable(m, vr[k], type, call);
-        if (!v || !fmu_settable(m, v, call)) return fmi2Error;
+        const FmuAccess *a = fmu_access(m, vr[k], type, call);
+        const FmuVariable *v;
+        if (!a) return fmi2Error;
+        /* A continuous Real input, settable in every state this call is: its checks on the packed table. */
+        if (type == FMU_REAL && (a->flags & FMU_ACCESS_CONTINUOUS_INPUT)) {
+            fmi2Real value = ((const fmi2Real *)values)[k];
+            if (memcmp(&m->r[a->slot], &value, sizeof value) == 0) continue;
+            if (!isfinite(value))
+                return fmu_fail(m, "%s: input '%s' = %g is not a finite number", call, fmu_variable_of(vr[k])->name,
+                                value);
+            m->r[a->slot] = value;
+            if (m->state & FMU_RUNNING) {
+                m->inputs_changed |= a->inputs;
+                m->states_unexposed = 1;
+            } else {
+                changed = 1;
+            }
+            continue;
+        }
+        v = fmu_variable_of(vr[k]);
+        if (!fmu_settable(m, v, call)) return fmi2Error;
         if (fmu_same_value(m, v, values, k)) continue; /* the outputs computed from it still hold */
         if (!fmu_copy_in(m, v, values, k, call)) return fmi2Error;
         /* once running, an input outdates only the outputs that depend on it (and the derivatives) */
@@ -309,17 +343,17 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
     REQUIRE_CS("fmi2SetRealInputDerivatives", LEGAL_INPUT_DERIVATIVES);
     REQUIRE_ARG(n == 0 || (vr && order && value), "fmi2SetRealInputDerivatives", "vr, order and value");
     for (size_t k = 0; k < n; k++) {
-        const FmuVariable *v = fmu_variable(m, vr[k], FMU_REAL, "fmi2SetRealInputDerivatives");
-        if (!v) return fmi2Error;
-        if (v->causality != FMU_INPUT || v->variability != FMU_CONTINUOUS)
-            return fmu_fail(m, "fmi2SetRealInputDerivatives: '%s' is not a continuous input", v->name);
+        const FmuAccess *a = fmu_access(m, vr[k], FMU_REAL, "fmi2SetRealInputDerivatives");
+        if (!a) return fmi2Error;
+        if (!(a->flags & FMU_ACCESS_CONTINUOUS_INPUT))
+            return fmu_fail(m, "fmi2SetRealInputDerivatives: '%s' is not a continuous input", fmu_variable_of(vr[k])->name);
         if (order[k] < 1 || order[k] > FMU_MAX_INPUT_DERIVATIVE_ORDER)
             return fmu_fail(m, "fmi2SetRealInputDerivatives: order %d for '%s' is outside 1..%d", (int)order[k],
-                            v->name, FMU_MAX_INPUT_DERIVATIVE_ORDER);
+                            fmu_variable_of(vr[k])->name, FMU_MAX_INPUT_DERIVATIVE_ORDER);
         if (!isfinite(value[k]))
-            return fmu_fail(m, "fmi2SetRealInputDerivatives: derivative of '%s' = %g is not finite", v->name,
-                            value[k]);
-        m->input_derivatives[(size_t)v->slot * FMU_MAX_INPUT_DERIVATIVE_ORDER + (size_t)(order[k] - 1)] = value[k];
+            return fmu_fail(m, "fmi2SetRealInputDerivatives: derivative of '%s' = %g is not finite",
+                            fmu_variable_of(vr[k])->name, value[k]);
+        m->input_derivatives[(size_t)a->slot * FMU_MAX_INPUT_DERIVATIVE_ORDER + (size_t)(order[k] - 1)] = value[k];
         if (order[k] == 2 && (value[k] != 0.0 || signbit(value[k]))) m->second_order_inputs = 1;
     }
     return fmi2OK;
@@ -332,14 +366,14 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
     REQUIRE_CS("fmi2GetRealOutputDerivatives", LEGAL_OUTPUT_DERIVATIVES);
     REQUIRE_ARG(n == 0 || (vr && order && value), "fmi2GetRealOutputDerivatives", "vr, order and value");
     for (size_t k = 0; k < n; k++) {
-        const FmuVariable *v = fmu_variable(m, vr[k], FMU_REAL, "fmi2GetRealOutputDerivatives");
-        if (!v) return fmi2Error;
-        if (v->causality != FMU_OUTPUT)
-            return fmu_fail(m, "fmi2GetRealOutputDerivatives: '%s' is not an output", v->name);
+        const FmuAccess *a = fmu_access(m, vr[k], FMU_REAL, "fmi2GetRealOutputDerivatives");
+        if (!a) return fmi2Error;
+        if (!(a->flags & FMU_ACCESS_OUTPUT))
+            return fmu_fail(m, "fmi2GetRealOutputDerivatives: '%s' is not an output", fmu_variable_of(vr[k])->name);
         if (order[k] < 1 || order[k] > fmu_the_model()->max_output_derivative_order || !model_hooks.output_derivative)
             return fmu_fail(m, "fmi2GetRealOutputDerivatives: order %d for '%s' is outside 1..%d", (int)order[k],
-                            v->name, fmu_the_model()->max_output_derivative_order);
-        status = fmu_worst(status, model_hooks.output_derivative(m, v->slot, (int)order[k], &value[k]));
+                            fmu_variable_of(vr[k])->name, fmu_the_model()->max_output_derivative_order);
+        status = fmu_worst(status, model_hooks.output_derivative(m, a->slot, (int)order[k], &value[k]));
         if (status > fmi2Warning) return fmu_hook_failed(m, "fmi2GetRealOutputDerivatives", "output_derivative", status);
     }
     return status;

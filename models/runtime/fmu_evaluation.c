@@ -96,19 +96,6 @@ static fmi2Status fmu_expose_states(FmuInstance *m, const char *call) {
     return fmi2OK;
 }
 
-/* Whether v is an output the state_outputs hook writes and may serve alone. */
-static int fmu_state_output(const FmuVariable *v) {
-    return model_hooks.state_outputs && v->causality == FMU_OUTPUT && !v->inputs;
-}
-
-/* Whether reading v needs the outputs computed again: v is computed, and
-   time, states or parameters changed since they were, or an input v depends on. */
-static int fmu_outdated(const FmuInstance *m, const FmuVariable *v) {
-    if (v->causality == FMU_PARAMETER || v->causality == FMU_INPUT) return 0;
-    if (fmu_state_output(v)) return m->outputs_stale == 1;
-    return m->outputs_stale || (v->inputs & m->inputs_changed) != 0;
-}
-
 /* The state_outputs hook's outputs, when time or states changed since they were computed. */
 static void fmu_update_state_outputs(FmuInstance *m) {
     if (m->outputs_stale != 1) return;

@@ -38,6 +38,24 @@ typedef struct {
     uint64_t inputs;
 } FmuVariable;
 
+/* What the value calls (fmi2Get/Set*, the input and output derivatives) check of one value
+   reference, packed: the model's FMU_ACCESS, indexed by value reference, generated with the
+   variable table. flags 0: no variable. */
+typedef struct {
+    uint32_t flags;           /* FMU_ACCESS_* */
+    int slot;                 /* FmuVariable.slot */
+    uint64_t inputs;          /* FmuVariable.inputs */
+} FmuAccess;
+#define FMU_ACCESS_TYPE(type) (1u << (type)) /* the variable's type: one bit */
+enum {
+    FMU_ACCESS_COMPUTED = 1u << 4,  /* not a parameter or an input: read once the outputs are current */
+    FMU_ACCESS_OUTPUT = 1u << 5,
+    FMU_ACCESS_NO_INPUTS = 1u << 6, /* an output of no input (the state_outputs hook's, when there is one) */
+    FMU_ACCESS_STATE = 1u << 7,     /* a generated state or derivative variable */
+    FMU_ACCESS_RESULT = 1u << 8,    /* a computed Real refused when not finite (fmu_is_result) */
+    FMU_ACCESS_CONTINUOUS_INPUT = 1u << 9
+};
+
 /* A computed Real that a Real parameter bounds: after each communication step
    |value| <= that parameter's value, else the step fails (the response
    diverges). Declared with `limit` in variables.toml. */
@@ -120,6 +138,7 @@ typedef struct {
     const FmuVariable *variables;
     size_t n_variables;
     const int *vr_index;      /* value reference -> index in variables, -1 for holes */
+    const FmuAccess *access;  /* value reference -> what the value calls check */
     size_t n_vr;
     size_t n_real, n_integer, n_boolean, n_string;
     size_t n_states;          /* continuous states integrated by the runtime */

@@ -15,6 +15,20 @@ static FMU_INLINE const FmuVariable *fmu_variable(FmuInstance *m, fmi2ValueRefer
     return NULL;
 }
 
+/* What the value calls check of vr, when it is a variable of that type; else NULL, with
+   fmu_variable's failure. The packed table keeps the hot path to a few loads per value. */
+static FMU_INLINE const FmuAccess *fmu_access(FmuInstance *m, fmi2ValueReference vr, FmuType type, const char *call) {
+    const FmuModel *md = fmu_the_model();
+    if (vr < md->n_vr && (md->access[vr].flags & FMU_ACCESS_TYPE(type))) return &md->access[vr];
+    fmu_variable(m, vr, type, call);
+    return NULL;
+}
+
+/* The variable of a value reference fmu_access accepted. */
+static const FmuVariable *fmu_variable_of(fmi2ValueReference vr) {
+    return &fmu_the_model()->variables[fmu_the_model()->vr_index[vr]];
+}
+
 static void fmu_apply_start_values(FmuInstance *m) {
     const FmuModel *md = fmu_the_model();
     for (size_t k = 0; k < md->n_variables; k++) {
@@ -96,14 +110,14 @@ static fmi2Status fmu_check_bounds(FmuInstance *m) {
 /* caller's array holds fmi2Real, fmi2Integer, fmi2Boolean or          */
 /* fmi2String, as the variable's type says.                            */
 
-/* values[k] = the variable's value. */
-static FMU_INLINE void fmu_copy_out(const FmuInstance *m, const FmuVariable *v, void *values, size_t k) {
-    switch (v->type) {
-    case FMU_REAL: ((fmi2Real *)values)[k] = m->r[v->slot]; break;
-    case FMU_INTEGER: ((fmi2Integer *)values)[k] = m->i[v->slot]; break;
-    case FMU_BOOLEAN: ((fmi2Boolean *)values)[k] = m->b[v->slot] ? fmi2True : fmi2False; break;
+/* values[k] = the value of the variable of that type in slot. */
+static FMU_INLINE void fmu_copy_out(const FmuInstance *m, FmuType type, int slot, void *values, size_t k) {
+    switch (type) {
+    case FMU_REAL: ((fmi2Real *)values)[k] = m->r[slot]; break;
+    case FMU_INTEGER: ((fmi2Integer *)values)[k] = m->i[slot]; break;
+    case FMU_BOOLEAN: ((fmi2Boolean *)values)[k] = m->b[slot] ? fmi2True : fmi2False; break;
     case FMU_STRING: /* NULL only after an allocation failed */
-        ((fmi2String *)values)[k] = m->s[v->slot] ? m->s[v->slot] : "";
+        ((fmi2String *)values)[k] = m->s[slot] ? m->s[slot] : "";
         break;
     }
 }
