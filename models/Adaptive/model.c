@@ -65,8 +65,7 @@ static fmi2Status start(FmuInstance *m) {
 }
 
 static fmi2Status before_substep(FmuInstance *m, double t, double *x) {
-    (void)x;
-    decide(m, t, m->discrete, m->discrete);
+    decide(m, t, FMU_MEMORY(x), FMU_MEMORY(x));
     return fmi2OK;
 }
 

@@ -51,9 +51,10 @@ static void motion(FmuInstance *m, double t, const double *x, const double *valv
 static void derivatives(FmuInstance *m, double t, const double *x, double *dx) {
     ValveSettings v = valve_settings(m);
     HalfCarRoad road;
-    motion(m, t, x, m->discrete, &road, dx);
-    dx[X_front_coefficient] = valve_rate(&v, x[X_front_coefficient], m->discrete + D_front_accepted);
-    dx[X_rear_coefficient] = valve_rate(&v, x[X_rear_coefficient], m->discrete + D_rear_accepted);
+    const double *valves = FMU_MEMORY(x);
+    motion(m, t, x, valves, &road, dx);
+    dx[X_front_coefficient] = valve_rate(&v, x[X_front_coefficient], valves + D_front_accepted);
+    dx[X_rear_coefficient] = valve_rate(&v, x[X_rear_coefficient], valves + D_rear_accepted);
 }
 
 static fmi2Status start(FmuInstance *m) {
@@ -66,10 +67,11 @@ static fmi2Status start(FmuInstance *m) {
 }
 
 static fmi2Status before_substep(FmuInstance *m, double t, double *x) {
-    valves_update(m, t, m->discrete, m->discrete);
+    double *valves = FMU_MEMORY(x);
+    valves_update(m, t, valves, valves);
     if (m->r[R_T_valve] <= 0.0) {
-        x[X_front_coefficient] = m->discrete[D_front_accepted];
-        x[X_rear_coefficient] = m->discrete[D_rear_accepted];
+        x[X_front_coefficient] = valves[D_front_accepted];
+        x[X_rear_coefficient] = valves[D_rear_accepted];
     }
     return fmi2OK;
 }

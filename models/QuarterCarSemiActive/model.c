@@ -40,9 +40,9 @@ static double suspension_force(const FmuInstance *m, const double *x, double c) 
 
 static void derivatives(FmuInstance *m, double t, const double *x, double *dx) {
     ValveSettings v = valve_settings(m);
-    double c = coefficient(m, x, m->discrete);
+    double c = coefficient(m, x, FMU_MEMORY(x));
     quarter_car_motion(m, x, quarter_car_tyre_force(m, t, x), suspension_force(m, x, c), dx);
-    dx[X_coefficient] = valve_rate(&v, x[X_coefficient], m->discrete + D_accepted);
+    dx[X_coefficient] = valve_rate(&v, x[X_coefficient], FMU_MEMORY(x) + D_accepted);
 }
 
 static fmi2Status start(FmuInstance *m) {
@@ -54,8 +54,9 @@ static fmi2Status start(FmuInstance *m) {
 }
 
 static fmi2Status before_substep(FmuInstance *m, double t, double *x) {
-    valve_memory_update(m, t, m->discrete, m->discrete);
-    if (m->r[R_T_valve] <= 0.0) x[X_coefficient] = m->discrete[D_accepted];
+    double *valve = FMU_MEMORY(x);
+    valve_memory_update(m, t, valve, valve);
+    if (m->r[R_T_valve] <= 0.0) x[X_coefficient] = valve[D_accepted];
     return fmi2OK;
 }
 

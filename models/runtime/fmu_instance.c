@@ -119,7 +119,6 @@ static void fmu_free_instance(FmuInstance *m) {
     fmu_free(m, m->i);
     fmu_free(m, m->b);
     fmu_free(m, m->x);
-    fmu_free(m, m->discrete);
     fmu_free(m, m->input_derivatives);
     fmu_free(m, m->work);
     fmu_free(m, m->trial);
@@ -161,14 +160,15 @@ static FmuInstance *fmu_instantiate(fmi2String name, fmi2Type type, fmi2String g
     m->i = fmu_calloc(m, md->n_integer, sizeof(int));
     m->b = fmu_calloc(m, md->n_boolean, sizeof(int));
     m->s = fmu_calloc(m, md->n_string, sizeof(char *));
-    m->x = fmu_calloc(m, md->n_states, sizeof(double));
-    m->discrete = fmu_calloc(m, md->n_discrete, sizeof(double));
+    /* the discrete memory after the states, as the hooks see it (FMU_MEMORY) */
+    m->x = fmu_calloc(m, md->n_states + md->n_discrete, sizeof(double));
+    m->discrete = m->x ? m->x + md->n_states : NULL;
     m->input_derivatives = fmu_calloc(m, md->n_real * FMU_MAX_INPUT_DERIVATIVE_ORDER, sizeof(double));
     m->work = fmu_calloc(m, md->n_states, sizeof(double));
     m->trial = fmu_calloc(m, md->n_discrete + md->n_states, sizeof(double));
     if (!m->name || (md->n_real && (!m->r || !m->input_derivatives)) || (md->n_integer && !m->i) ||
         (md->n_boolean && !m->b) || (md->n_string && !m->s) ||
-        (md->n_states && (!m->x || !m->work)) || (md->n_discrete && !m->discrete) ||
+        (md->n_states + md->n_discrete && !m->x) || (md->n_states && !m->work) ||
         (md->n_discrete + md->n_states && !m->trial)) {
         cb->logger(cb->componentEnvironment, name, fmi2Error, "logStatusError",
                    "fmi2Instantiate: out of memory");

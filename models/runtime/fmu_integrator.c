@@ -13,9 +13,12 @@
    caller's stage states xs keep them from one internal step to the next, as
    does x, so that is needed only when they may have changed since. */
 enum { FMU_RK4_N = FMU_N_STATES > 0 ? FMU_N_STATES : 1 };
+/* The states and the discrete memory after them, as the hooks see them (FMU_MEMORY). */
+enum { FMU_N_HELD = FMU_N_STATES + FMU_N_DISCRETE, FMU_HELD_N = FMU_N_HELD > 0 ? FMU_N_HELD : 1 };
 
 static FMU_INLINE void fmu_rk4(FmuInstance *m, double *x, double *xs, double t, double h, int n, int settle) {
     double k1[FMU_RK4_N], k2[FMU_RK4_N], k3[FMU_RK4_N], k4[FMU_RK4_N];
+    for (int j = FMU_N_STATES; j < FMU_N_HELD; j++) xs[j] = x[j]; /* the memory the stages see */
     model_hooks.derivatives(m, t, x, k1);
     if (settle)
         for (int j = n; j < FMU_N_STATES; j++) xs[j] = x[j] += 0.0;
@@ -97,14 +100,14 @@ static int fmu_same_time(double a, double b) {
 static FMU_INLINE fmi2Status fmu_substeps(FmuInstance *m, double *x, double tc, double h, size_t substeps,
                                           int cached, int resting) {
     fmi2Status status = fmi2OK;
-    double xs[FMU_RK4_N]; /* the stage states while some rest */
+    double xs[FMU_HELD_N]; /* the stage states while some rest */
     for (size_t k = 0; k < substeps; k++) {
         double t = tc + (cached ? m->offsets[k] : h * (double)k / (double)substeps);
         double t_next = tc + (cached ? m->offsets[k + 1] : h * (double)(k + 1) / (double)substeps);
         if (model_hooks.before_substep) {
             status = fmu_worst(status, model_hooks.before_substep(m, t, x));
             if (status > fmi2Warning) {
-                if (FMU_N_STATES) memcpy(m->x, x, FMU_N_STATES * sizeof(double));
+                if (FMU_N_HELD) memcpy(m->x, x, FMU_N_HELD * sizeof(double));
                 return fmu_hook_failed(m, "fmi2DoStep", "before_substep", status);
             }
         }
@@ -112,7 +115,7 @@ static FMU_INLINE fmi2Status fmu_substeps(FmuInstance *m, double *x, double tc, 
         if (FMU_N_MOVING_STATES < FMU_N_STATES && resting)
             fmu_rk4(m, x, xs, t, t_next - t, FMU_N_MOVING_STATES, k == 0 || model_hooks.before_substep);
         else if (FMU_N_STATES) {
-            double stage[FMU_RK4_N]; /* every state written in each stage: nothing kept */
+            double stage[FMU_HELD_N]; /* every state written in each stage: nothing kept */
             fmu_rk4(m, x, stage, t, t_next - t, FMU_N_STATES, 0);
         }
     }
@@ -130,7 +133,7 @@ static fmi2Status fmu_do_step(FmuInstance *m, double tc, double h) {
     fmi2Status status = fmi2OK;
     size_t substeps = 1;
     int cached, resting;
-    double x[FMU_RK4_N];
+    double x[FMU_HELD_N]; /* the states and the discrete memory, written back once */
     if (!(h > 0.0) || !isfinite(h))
         return fmu_fail(m, "fmi2DoStep: communicationStepSize = %g must be a positive finite number", h);
     if (!isfinite(tc) || !isfinite(tc + h))
@@ -166,7 +169,7 @@ static fmi2Status fmu_do_step(FmuInstance *m, double tc, double h) {
     cached = m->cached_substeps != 0; /* for this h and step, or 0 */
     m->time = tc;
     resting = model_hooks.states_rest && model_hooks.states_rest(m);
-    if (FMU_N_STATES) memcpy(x, m->x, FMU_N_STATES * sizeof(double));
+    if (FMU_N_HELD) memcpy(x, m->x, FMU_N_HELD * sizeof(double));
     /* A copy of the loop for each case, where the compiler knows the model's tests that
        decide it: without second input derivatives fmu_input's, so that every stage drops
        the second-order term; with resting states those of states_rest (e.g. no lag). */
@@ -178,7 +181,7 @@ static fmi2Status fmu_do_step(FmuInstance *m, double tc, double h) {
         else status = fmu_substeps(m, x, tc, h, substeps, cached, 0);
     }
     if (status > fmi2Warning) return status;
-    if (FMU_N_STATES) memcpy(m->x, x, FMU_N_STATES * sizeof(double));
+    if (FMU_N_HELD) memcpy(m->x, x, FMU_N_HELD * sizeof(double));
     if (!fmu_states_finite(m)) return fmu_nonfinite_states(m, tc, h);
     m->time = tc + h;
     fmu_clear_input_derivatives(m);

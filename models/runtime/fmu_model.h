@@ -100,7 +100,8 @@ typedef struct FmuHooks {
     void (*release)(FmuInstance *m);
     /* Set initial continuous and discrete states from parameters and inputs. */
     fmi2Status (*start)(FmuInstance *m);
-    /* dx = f(t, x) with inputs read through fmu_input(m, slot, t). */
+    /* dx = f(t, x) with inputs read through fmu_input(m, slot, t). x holds the states and
+       after them the discrete memory (FMU_MEMORY(x)): read it there, not through m->discrete. */
     void (*derivatives)(FmuInstance *m, double t, const double *x, double *dx);
     /* Write every output (and calculated variable) at time t from states x. */
     fmi2Status (*outputs)(FmuInstance *m, double t, const double *x);
@@ -114,7 +115,10 @@ typedef struct FmuHooks {
        Model Exchange runs it at each event (fmi2NewDiscreteStates), and on a
        scratch copy after each integrator step, to ask for a step event when it
        would change something. It must give the same result when run twice at
-       the same time with the same inputs. */
+       the same time with the same inputs. It updates the discrete memory in
+       FMU_MEMORY(x), not through m->discrete: in a step the integrator holds
+       both in a local array, which the compiler knows no parameter is in, and
+       writes them back once. */
     fmi2Status (*before_substep)(FmuInstance *m, double t, double *x);
     /* Optional (Model Exchange): the time of the next discrete change that
        before_substep would make with unchanged inputs (a time event), or
@@ -171,7 +175,7 @@ struct FmuInstance {
     int *b;                   /* Boolean variables by slot */
     char **s;                 /* String variables by slot */
     double *x;                /* continuous states */
-    double *discrete;         /* model memory saved with the FMU state */
+    double *discrete;         /* model memory saved with the FMU state: x + n_states (FMU_MEMORY(x)) */
     double *input_derivatives;/* [slot][order-1] for Real inputs */
     int second_order_inputs;  /* an input's second derivative is other than +0.0 (else fmu_input skips it) */
     double *work;             /* n_states: the derivatives fmu_expose_states fills the variables from */
@@ -191,6 +195,10 @@ struct FmuInstance {
     int prepared;
     uint64_t prepared_for;    /* hash of the parameter values prepare saw */
 };
+
+/* The discrete memory in a state array the derivatives and before_substep hooks are given:
+   after the states. */
+#define FMU_MEMORY(x) ((x) + FMU_N_STATES)
 
 /* Services the runtime offers to models (unused ones must not warn). */
 #if defined(__GNUC__)
