@@ -38,6 +38,24 @@ typedef struct {
     uint64_t inputs;
 } FmuVariable;
 
+/* What the value calls (fmi2Get/Set*, the input and output derivatives) check of one value
+   reference, packed: the model's FMU_ACCESS, indexed by value reference, generated with the
+   variable table. flags 0: no variable. */
+typedef struct {
+    uint32_t flags;           /* FMU_ACCESS_* */
+    int slot;                 /* FmuVariable.slot */
+    uint64_t inputs;          /* FmuVariable.inputs */
+} FmuAccess;
+#define FMU_ACCESS_TYPE(type) (1u << (type)) /* the variable's type: one bit */
+enum {
+    FMU_ACCESS_COMPUTED = 1u << 4,  /* not a parameter or an input: read once the outputs are current */
+    FMU_ACCESS_OUTPUT = 1u << 5,
+    FMU_ACCESS_NO_INPUTS = 1u << 6, /* an output of no input (the state_outputs hook's, when there is one) */
+    FMU_ACCESS_STATE = 1u << 7,     /* a generated state or derivative variable */
+    FMU_ACCESS_RESULT = 1u << 8,    /* a computed Real refused when not finite (fmu_is_result) */
+    FMU_ACCESS_CONTINUOUS_INPUT = 1u << 9
+};
+
 /* A computed Real that a Real parameter bounds: after each communication step
    |value| <= that parameter's value, else the step fails (the response
    diverges). Declared with `limit` in variables.toml. */
@@ -82,7 +100,8 @@ typedef struct FmuHooks {
     void (*release)(FmuInstance *m);
     /* Set initial continuous and discrete states from parameters and inputs. */
     fmi2Status (*start)(FmuInstance *m);
-    /* dx = f(t, x) with inputs read through fmu_input(m, slot, t). */
+    /* dx = f(t, x) with inputs read through fmu_input(m, slot, t). x holds the states and
+       after them the discrete memory (FMU_MEMORY(x)): read it there, not through m->discrete. */
     void (*derivatives)(FmuInstance *m, double t, const double *x, double *dx);
     /* Write every output (and calculated variable) at time t from states x. */
     fmi2Status (*outputs)(FmuInstance *m, double t, const double *x);
@@ -96,7 +115,10 @@ typedef struct FmuHooks {
        Model Exchange runs it at each event (fmi2NewDiscreteStates), and on a
        scratch copy after each integrator step, to ask for a step event when it
        would change something. It must give the same result when run twice at
-       the same time with the same inputs. */
+       the same time with the same inputs. It updates the discrete memory in
+       FMU_MEMORY(x), not through m->discrete: in a step the integrator holds
+       both in a local array, which the compiler knows no parameter is in, and
+       writes them back once. */
     fmi2Status (*before_substep)(FmuInstance *m, double t, double *x);
     /* Optional (Model Exchange): the time of the next discrete change that
        before_substep would make with unchanged inputs (a time event), or
@@ -120,6 +142,7 @@ typedef struct {
     const FmuVariable *variables;
     size_t n_variables;
     const int *vr_index;      /* value reference -> index in variables, -1 for holes */
+    const FmuAccess *access;  /* value reference -> what the value calls check */
     size_t n_vr;
     size_t n_real, n_integer, n_boolean, n_string;
     size_t n_states;          /* continuous states integrated by the runtime */
@@ -152,7 +175,7 @@ struct FmuInstance {
     int *b;                   /* Boolean variables by slot */
     char **s;                 /* String variables by slot */
     double *x;                /* continuous states */
-    double *discrete;         /* model memory saved with the FMU state */
+    double *discrete;         /* model memory saved with the FMU state: x + n_states (FMU_MEMORY(x)) */
     double *input_derivatives;/* [slot][order-1] for Real inputs */
     int second_order_inputs;  /* an input's second derivative is other than +0.0 (else fmu_input skips it) */
     double *work;             /* n_states: the derivatives fmu_expose_states fills the variables from */
@@ -172,6 +195,10 @@ struct FmuInstance {
     int prepared;
     uint64_t prepared_for;    /* hash of the parameter values prepare saw */
 };
+
+/* The discrete memory in a state array the derivatives and before_substep hooks are given:
+   after the states. */
+#define FMU_MEMORY(x) ((x) + FMU_N_STATES)
 
 /* Services the runtime offers to models (unused ones must not warn). */
 #if defined(__GNUC__)
