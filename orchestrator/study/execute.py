@@ -331,7 +331,7 @@ def _died(cause: str, task: Task, raw: bool):
 
 def _worker_start(parent: int) -> None:
     """A pool worker's initializer: the worker dies with its parent, however the parent dies;
-    and its large blocks go back to the system when freed."""
+    and its large blocks go back to the system when freed, its seeds' smaller ones stay on its heap."""
     if sys.platform.startswith("linux"):
         import ctypes
 
@@ -346,7 +346,7 @@ def _worker_start(parent: int) -> None:
         _die()
 
     threading.Thread(target=watch, name="parent-watch", daemon=True).start()
-    return_freed_memory()
+    return_freed_memory(keep_on_heap=WORKER_HEAP_KEPT)
 
 
 #: Blocks of at least this many bytes get their own mapping (glibc's M_MMAP_THRESHOLD): a seed's
@@ -354,19 +354,30 @@ def _worker_start(parent: int) -> None:
 #: every fresh mapping cost more system time (1 MiB: about 1 s more in a condB run).
 OWN_MAPPING = 4 << 20
 
+#: A pool worker keeps up to this much freed memory at the top of its heap (glibc's M_TRIM_THRESHOLD,
+#: 128 KiB by default) rather than handing it back at every free: each seed allocates and frees the
+#: same blocks below OWN_MAPPING (the road's profile, the analysis's arrays: 1-3 MB each), whose pages
+#: were otherwise faulted in afresh every time (condB: 520 000 page faults -> 270 000, about 0.35 s
+#: of system time less, the peak memory within 5 MB).
+WORKER_HEAP_KEPT = 16 << 20
 
-def return_freed_memory() -> None:
+
+def return_freed_memory(keep_on_heap: int | None = None) -> None:
     """Make large blocks go back to the system when freed (glibc only; elsewhere nothing).
     By default glibc raises its threshold after the first large free, so the arrays of every
     later seed come from the heap, which keeps its high-water mark: a worker's memory grew
-    by the temporaries of its largest seed and figure."""
+    by the temporaries of its largest seed and figure. `keep_on_heap`: bytes freed at the
+    heap's top that stay there (see WORKER_HEAP_KEPT); None leaves glibc's default."""
     if not sys.platform.startswith("linux"):
         return
     import ctypes
 
-    M_MMAP_THRESHOLD = -3
+    M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3
     try:
-        ctypes.CDLL(None).mallopt(M_MMAP_THRESHOLD, OWN_MAPPING)
+        libc = ctypes.CDLL(None)
+        libc.mallopt(M_MMAP_THRESHOLD, OWN_MAPPING)
+        if keep_on_heap is not None:
+            libc.mallopt(M_TRIM_THRESHOLD, keep_on_heap)
     except AttributeError:  # a C library without mallopt (musl)
         pass
 
