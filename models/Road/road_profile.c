@@ -247,27 +247,32 @@ static void road_twiddle(const double *c, size_t n, size_t m, double *wr, double
     }
 }
 
+/* One radix-2 butterfly in place: (a, b) <- (a + w b, a - w b). Every stage's arithmetic is this. */
+static inline void road_butterfly(double *ar, double *ai, double *br, double *bi, double wr, double wi)
+{
+    const double tr = *br * wr - *bi * wi;
+    const double ti = *br * wi + *bi * wr;
+    *br = *ar - tr;
+    *bi = *ai - ti;
+    *ar += tr;
+    *ai += ti;
+}
+
 /* Butterflies a + k, b + k for k < m, with twiddles w[k]: contiguous, so the compiler vectorises them
    (each lane the same IEEE operations as one butterfly alone). */
 static void road_butterflies(double *restrict ra, double *restrict ia, double *restrict rb, double *restrict ib,
                              const double *restrict wr, const double *restrict wi, size_t m)
 {
     size_t k;
-    for (k = 0; k < m; k++) {
-        const double tr = rb[k] * wr[k] - ib[k] * wi[k];
-        const double ti = rb[k] * wi[k] + ib[k] * wr[k];
-        rb[k] = ra[k] - tr;
-        ib[k] = ia[k] - ti;
-        ra[k] += tr;
-        ia[k] += ti;
-    }
+    for (k = 0; k < m; k++)
+        road_butterfly(&ra[k], &ia[k], &rb[k], &ib[k], wr[k], wi[k]);
 }
 
 /*
  * Two stages at once on the points a, b, c, d = q, q + half, q + len, q + len + half of a group
  * of span 2 len, for m consecutive q: span len (a-b and c-d, twiddles w1), then span 2 len (a-c
- * with w2, b-d with w3). Each butterfly is the same operations as in road_butterflies, on the
- * same inputs; the points are loaded and stored once for both stages.
+ * with w2, b-d with w3): road_butterfly four times, on the same inputs as stage by stage; the
+ * points are loaded and stored once for both stages.
  */
 static inline void road_butterflies2(double *restrict ar, double *restrict ai,
                                      double *restrict br, double *restrict bi,
@@ -279,33 +284,21 @@ static inline void road_butterflies2(double *restrict ar, double *restrict ai,
                                      size_t m)
 {
     size_t k;
-    for (k = 0; k < m; k++) {
+    for (k = 0; k < m; k++) { /* in registers: loaded once, stored once */
         double a_r = ar[k], a_i = ai[k], b_r = br[k], b_i = bi[k];
         double c_r = cr[k], c_i = ci[k], d_r = dr[k], d_i = di[k];
-        double tr = b_r * w1r[k] - b_i * w1i[k];
-        double ti = b_r * w1i[k] + b_i * w1r[k];
-        b_r = a_r - tr;
-        b_i = a_i - ti;
-        a_r += tr;
-        a_i += ti;
-        tr = d_r * w1r[k] - d_i * w1i[k];
-        ti = d_r * w1i[k] + d_i * w1r[k];
-        d_r = c_r - tr;
-        d_i = c_i - ti;
-        c_r += tr;
-        c_i += ti;
-        tr = c_r * w2r[k] - c_i * w2i[k];
-        ti = c_r * w2i[k] + c_i * w2r[k];
-        cr[k] = a_r - tr;
-        ci[k] = a_i - ti;
-        ar[k] = a_r + tr;
-        ai[k] = a_i + ti;
-        tr = d_r * w3r[k] - d_i * w3i[k];
-        ti = d_r * w3i[k] + d_i * w3r[k];
-        dr[k] = b_r - tr;
-        di[k] = b_i - ti;
-        br[k] = b_r + tr;
-        bi[k] = b_i + ti;
+        road_butterfly(&a_r, &a_i, &b_r, &b_i, w1r[k], w1i[k]);
+        road_butterfly(&c_r, &c_i, &d_r, &d_i, w1r[k], w1i[k]);
+        road_butterfly(&a_r, &a_i, &c_r, &c_i, w2r[k], w2i[k]);
+        road_butterfly(&b_r, &b_i, &d_r, &d_i, w3r[k], w3i[k]);
+        ar[k] = a_r;
+        ai[k] = a_i;
+        br[k] = b_r;
+        bi[k] = b_i;
+        cr[k] = c_r;
+        ci[k] = c_i;
+        dr[k] = d_r;
+        di[k] = d_i;
     }
 }
 
