@@ -152,31 +152,26 @@ static FMU_INLINE fmi2Status fmu_set_values(fmi2Component c, const char *call, F
     REQUIRE_ARG(n == 0 || (vr && values), call, "vr and value");
     for (size_t k = 0; k < n; k++) {
         const FmuAccess *a = fmu_access(m, vr[k], type, call);
-        const FmuVariable *v;
+        int input = 1;
         if (!a) return fmi2Error;
-        /* A continuous Real input, settable in every state this call is: its checks on the packed table. */
         if (type == FMU_REAL && (a->flags & FMU_ACCESS_CONTINUOUS_INPUT)) {
+            /* a continuous Real input, settable in every state this call is: its checks on the packed table */
             fmi2Real value = ((const fmi2Real *)values)[k];
             if (memcmp(&m->r[a->slot], &value, sizeof value) == 0) continue;
             if (!isfinite(value))
                 return fmu_fail(m, "%s: input '%s' = %g is not a finite number", call, fmu_variable_of(vr[k])->name,
                                 value);
             m->r[a->slot] = value;
-            if (m->state & FMU_RUNNING) {
-                m->inputs_changed |= a->inputs;
-                m->states_unexposed = 1;
-            } else {
-                changed = 1;
-            }
-            continue;
+        } else {
+            const FmuVariable *v = fmu_variable_of(vr[k]);
+            if (!fmu_settable(m, v, call)) return fmi2Error;
+            if (fmu_same_value(m, v, values, k)) continue; /* the outputs computed from it still hold */
+            if (!fmu_copy_in(m, v, values, k, call)) return fmi2Error;
+            input = v->causality == FMU_INPUT;
         }
-        v = fmu_variable_of(vr[k]);
-        if (!fmu_settable(m, v, call)) return fmi2Error;
-        if (fmu_same_value(m, v, values, k)) continue; /* the outputs computed from it still hold */
-        if (!fmu_copy_in(m, v, values, k, call)) return fmi2Error;
         /* once running, an input outdates only the outputs that depend on it (and the derivatives) */
-        if (v->causality == FMU_INPUT && (m->state & FMU_RUNNING)) {
-            m->inputs_changed |= v->inputs;
+        if (input && (m->state & FMU_RUNNING)) {
+            m->inputs_changed |= a->inputs;
             m->states_unexposed = 1;
         } else {
             changed = 1; /* a parameter, or an input before the start values are computed from it */
