@@ -357,7 +357,7 @@ OWN_MAPPING = 4 << 20
 #: A pool worker keeps up to this much freed memory at the top of its heap (glibc's M_TRIM_THRESHOLD,
 #: 128 KiB by default) rather than handing it back at every free: each seed allocates and frees the
 #: same blocks below OWN_MAPPING (the road's profile, the analysis's arrays: 1-3 MB each), whose pages
-#: were otherwise faulted in afresh every time (condB: 520 000 page faults -> 270 000, about 0.35 s
+#: were otherwise faulted in afresh every time (condB: 520 000 page faults -> 260 000, 0.3-0.6 s
 #: of system time less, the peak memory within 5 MB).
 WORKER_HEAP_KEPT = 16 << 20
 
