@@ -145,10 +145,14 @@ static fmi2Status fmu_initial_values(FmuInstance *m, const char *call) {
     return status;
 }
 
-/* Outputs are computed on demand: values read in Initialization Mode reflect
-   the start values and inputs set just before (once running, fmu_get_values
-   brings them current once per call, for the inputs its variables depend on). */
+/* Outputs are computed on demand, so values read during initialisation and
+   at communication points reflect the inputs set just before. fmu_get_values
+   calls this in Initialization Mode only (once running, it brings the outputs
+   current once per call, for the inputs its variables depend on); the running
+   case serves the monolithic benchmark (tests/benchmarks/monolithic/), which
+   reads the variables directly. */
 static fmi2Status fmu_before_get(FmuInstance *m, const char *call) {
     if (m->state == FMU_INITIALIZATION_MODE && m->outputs_stale) return fmu_initial_values(m, call);
+    if (m->state & FMU_RUNNING) return fmu_update_outputs(m, call);
     return fmi2OK;
 }
