@@ -21,20 +21,6 @@
 #include "variables.h"
 #include "road_profile.h"
 
-/* The last evaluation at one wheel: h, h', h'' at distance s. */
-typedef struct {
-    int valid;
-    double s, h, dh, d2h;
-} WheelMemo;
-
-/* What prepare builds: the profile, and a memo per wheel, so that the
-   output derivatives asked at a communication point reuse the evaluation
-   the outputs made there (a pure cache: the same distance, the same values). */
-typedef struct {
-    RoadProfile *profile;
-    WheelMemo front, rear;
-} RoadData;
-
 static void *allocate_for_road(size_t n, size_t size, void *ctx) { return fmu_calloc(ctx, n, size); }
 static void free_for_road(void *p, void *ctx) { fmu_free(ctx, p); }
 
@@ -120,101 +106,54 @@ static fmi2Status prepare(FmuInstance *m) {
         fmu_log(m, fmi2Error, "logStatusError", "%s", err);
         return fmi2Error;
     }
-    m->model_data = fmu_calloc(m, 1, sizeof(RoadData));
-    if (!m->model_data) {
-        road_free(profile, &a);
-        fmu_log(m, fmi2Error, "logStatusError", "out of memory for the road");
-        return fmi2Error;
-    }
-    ((RoadData *)m->model_data)->profile = profile;
+    m->model_data = profile;
     return fmi2OK;
 }
 
 static void release(FmuInstance *m) {
     RoadAllocator a = allocator_of(m);
-    if (!m->model_data) return;
-    road_free(((RoadData *)m->model_data)->profile, &a);
-    fmu_free(m, m->model_data);
+    road_free(m->model_data, &a);
 }
 
-/* Fill the memo with the profile at distance s: the other wheel's memo serves
-   when it holds the same distance (wheelbase 0: both wheels on one point of
-   the road). Out of line, with its message buffer, so the memo's hits stay cheap. */
-static fmi2Status wheel_evaluate(FmuInstance *m, WheelMemo *memo, const WheelMemo *other, double s) {
+/* The profile under one wheel: h, dh/ds and d2h/ds2 at its distance. */
+typedef struct {
+    double h, dh, d2h;
+} Wheel;
+
+static fmi2Status wheel_at(FmuInstance *m, double s, Wheel *w) {
     char err[512];
-    if (other->valid && memcmp(&other->s, &s, sizeof s) == 0) {
-        *memo = *other;
-    } else if (road_eval(((RoadData *)m->model_data)->profile, s, &memo->h, &memo->dh, &memo->d2h, err,
-                         sizeof err) != 0) {
-        memo->valid = 0;
-        fmu_log(m, fmi2Error, "logStatusError", "at t = %.9g s: %s", m->time, err);
-        return fmi2Error;
-    } else {
-        memo->s = s;
-        memo->valid = 1;
-    }
-    return fmi2OK;
+    if (road_eval(m->model_data, s, &w->h, &w->dh, &w->d2h, err, sizeof err) == 0) return fmi2OK;
+    fmu_log(m, fmi2Error, "logStatusError", "at t = %.9g s: %s", m->time, err);
+    return fmi2Error;
 }
 
-/* h, dh/ds and d2h/ds2 at distance s of the wheel whose memo is given. */
-static inline fmi2Status wheel(FmuInstance *m, WheelMemo *memo, const WheelMemo *other, double s, double *h,
-                               double *dh, double *d2h) {
-    if (!memo) { /* asked for output derivatives before (or after a failed) initialisation */
-        fmu_log(m, fmi2Error, "logStatusError", "at t = %.9g s: the road profile is not built", m->time);
-        return fmi2Error;
-    }
-    if ((!memo->valid || memcmp(&memo->s, &s, sizeof s) != 0) && wheel_evaluate(m, memo, other, s) != fmi2OK)
-        return fmi2Error;
-    if (h) *h = memo->h;
-    if (dh) *dh = memo->dh;
-    if (d2h) *d2h = memo->d2h;
-    return fmi2OK;
+/* A wheel's height and the height's rate, and their rates (the output derivatives), in the
+   slots of its height and velocity. */
+static void wheel_outputs(FmuInstance *m, const Wheel *w, int height, int velocity) {
+    double V = m->r[R_V];
+    m->r[height] = w->h;
+    m->r[velocity] = V * w->dh;
+    fmu_set_output_derivative(m, height, 1, V * w->dh);
+    fmu_set_output_derivative(m, velocity, 1, V * V * w->d2h);
 }
 
 static fmi2Status outputs(FmuInstance *m, double t, const double *x) {
     double *r = m->r;
-    RoadData *data = m->model_data;
-    double h, dh;
+    Wheel front, rear;
     (void)x;
-    if (m->i[I_source] == RoadSource_step) {
-        r[R_front_height] = step_height(m, t, r[R_step_time]);
-        r[R_rear_height] = step_height(m, t, r[R_step_time] + r[R_wheelbase] / r[R_V]);
-        r[R_front_velocity] = r[R_rear_velocity] = 0.0;
-        r[R_distance] = r[R_V] * t;
-        return fmi2OK;
-    }
-    if (wheel(m, data ? &data->front : NULL, data ? &data->rear : NULL, r[R_wheelbase] + r[R_V] * t, &h, &dh, NULL) !=
-        fmi2OK)
-        return fmi2Error;
-    r[R_front_height] = h;
-    r[R_front_velocity] = r[R_V] * dh;
-    if (wheel(m, data ? &data->rear : NULL, data ? &data->front : NULL, r[R_V] * t, &h, &dh, NULL) != fmi2OK)
-        return fmi2Error;
-    r[R_rear_height] = h;
-    r[R_rear_velocity] = r[R_V] * dh;
     r[R_distance] = r[R_V] * t;
-    return fmi2OK;
-}
-
-static fmi2Status output_derivative(FmuInstance *m, int slot, int order, double *value) {
-    const double *r = m->r;
-    double s = r[R_V] * m->time, dh, d2h;
-    int front = slot == R_front_height || slot == R_front_velocity;
-    RoadData *data = m->model_data;
-    (void)order; /* order 1 only: maxOutputDerivativeOrder = 1 */
-    if (front) s += r[R_wheelbase];
-    if (slot == R_distance) {
-        *value = r[R_V];
-        return fmi2OK;
+    fmu_set_output_derivative(m, R_distance, 1, r[R_V]);
+    if (m->i[I_source] == RoadSource_step) { /* the derivative of a step is a Dirac impulse: given as 0 */
+        front.dh = front.d2h = rear.dh = rear.d2h = 0.0;
+        front.h = step_height(m, t, r[R_step_time]);
+        rear.h = step_height(m, t, r[R_step_time] + r[R_wheelbase] / r[R_V]);
+    } else {
+        if (wheel_at(m, r[R_wheelbase] + r[R_V] * t, &front) != fmi2OK) return fmi2Error;
+        if (r[R_wheelbase] == 0.0) rear = front; /* both wheels on one point of the road: evaluated once */
+        else if (wheel_at(m, r[R_V] * t, &rear) != fmi2OK) return fmi2Error;
     }
-    if (m->i[I_source] == RoadSource_step) {
-        *value = 0.0;
-        return fmi2OK;
-    }
-    if (wheel(m, data ? (front ? &data->front : &data->rear) : NULL, data ? (front ? &data->rear : &data->front) : NULL,
-              s, NULL, &dh, &d2h) != fmi2OK)
-        return fmi2Error;
-    *value = (slot == R_front_height || slot == R_rear_height) ? r[R_V] * dh : r[R_V] * r[R_V] * d2h;
+    wheel_outputs(m, &front, R_front_height, R_front_velocity);
+    wheel_outputs(m, &rear, R_rear_height, R_rear_velocity);
     return fmi2OK;
 }
 
@@ -222,6 +161,5 @@ static const FmuHooks model_hooks = {
     .prepare = prepare,
     .release = release,
     .outputs = outputs,
-    .output_derivative = output_derivative,
     .next_event_time = next_event_time,
 };

@@ -100,7 +100,8 @@ static FMU_INLINE fmi2Status fmu_get_values(fmi2Component c, const char *call, F
     fmi2Status status = fmi2OK;
     uint32_t full = 0, alone = 0; /* the flags of the variables that need every output, or the state outputs only */
     uint64_t inputs = 0;          /* the inputs the computed ones depend on */
-    int running, bad = 0;
+    uint64_t nonfinite = 0;       /* fmu_nonfinite_carry of every value copied */
+    int running;
     INSTANCE(c);
     REQUIRE(call, LEGAL_GET);
     REQUIRE_ARG(n == 0 || (vr && values), call, "vr and value");
@@ -132,12 +133,12 @@ static FMU_INLINE fmi2Status fmu_get_values(fmi2Component c, const char *call, F
         if (status > fmi2Warning) return status;
     }
     for (size_t k = 0; k < n; k++) {
-        const FmuAccess *a = &access[vr[k]];
-        fmu_copy_out(m, type, a->slot, values, k);
-        if (type == FMU_REAL) bad |= (a->flags & FMU_ACCESS_RESULT) && !isfinite(((fmi2Real *)values)[k]);
+        fmu_copy_out(m, type, access[vr[k]].slot, values, k);
+        if (type == FMU_REAL) nonfinite |= fmu_nonfinite_carry(((const fmi2Real *)values)[k]);
     }
-    /* a computed Real that is NaN or infinite is refused here, where it would be handed out */
-    if (bad && (running || m->state == FMU_INITIALIZATION_MODE))
+    /* a computed Real that is NaN or infinite is refused here, where it would be handed out (the carry
+       says whether any value is, the loop which, of the computed ones, only then) */
+    if ((nonfinite >> 63) && (running || m->state == FMU_INITIALIZATION_MODE))
         for (size_t k = 0; k < n; k++)
             if ((access[vr[k]].flags & FMU_ACCESS_RESULT) && !isfinite(((fmi2Real *)values)[k]))
                 return fmu_refuse_nonfinite(m, fmu_variable_of(vr[k]), call);
@@ -146,39 +147,56 @@ static FMU_INLINE fmi2Status fmu_get_values(fmi2Component c, const char *call, F
 
 static FMU_INLINE fmi2Status fmu_set_values(fmi2Component c, const char *call, FmuType type,
                                             const fmi2ValueReference vr[], size_t n, const void *values) {
-    int changed = 0;
+    fmi2Status status = fmi2OK;
+    uint64_t outdated = 0; /* the bits of the inputs changed once running */
+    int changed = 0, running;
+    double *r;
     INSTANCE(c);
     REQUIRE(call, LEGAL_SET);
     REQUIRE_ARG(n == 0 || (vr && values), call, "vr and value");
+    r = m->r;
+    running = (m->state & FMU_RUNNING) != 0;
     for (size_t k = 0; k < n; k++) {
         const FmuAccess *a = fmu_access(m, vr[k], type, call);
         int input = 1;
-        if (!a) return fmi2Error;
+        if (!a) {
+            status = fmi2Error;
+            break;
+        }
         if (type == FMU_REAL && (a->flags & FMU_ACCESS_CONTINUOUS_INPUT)) {
             /* a continuous Real input, settable in every state this call is: its checks on the packed table */
             fmi2Real value = ((const fmi2Real *)values)[k];
-            if (memcmp(&m->r[a->slot], &value, sizeof value) == 0) continue;
-            if (!isfinite(value))
-                return fmu_fail(m, "%s: input '%s' = %g is not a finite number", call, fmu_variable_of(vr[k])->name,
-                                value);
-            m->r[a->slot] = value;
+            if (memcmp(&r[a->slot], &value, sizeof value) == 0) continue;
+            if (!isfinite(value)) {
+                status = fmu_fail(m, "%s: input '%s' = %g is not a finite number", call,
+                                  fmu_variable_of(vr[k])->name, value);
+                break;
+            }
+            r[a->slot] = value;
         } else {
             const FmuVariable *v = fmu_variable_of(vr[k]);
-            if (!fmu_settable(m, v, call)) return fmi2Error;
+            if (!fmu_settable(m, v, call)) {
+                status = fmi2Error;
+                break;
+            }
             if (fmu_same_value(m, v, values, k)) continue; /* the outputs computed from it still hold */
-            if (!fmu_copy_in(m, v, values, k, call)) return fmi2Error;
+            if (!fmu_copy_in(m, v, values, k, call)) {
+                status = fmi2Error;
+                break;
+            }
             input = v->causality == FMU_INPUT;
         }
-        /* once running, an input outdates only the outputs that depend on it (and the derivatives) */
-        if (input && (m->state & FMU_RUNNING)) {
-            m->inputs_changed |= a->inputs;
-            m->states_unexposed = 1;
-        } else {
-            changed = 1; /* a parameter, or an input before the start values are computed from it */
-        }
+        if (input && running) outdated |= a->inputs;
+        else changed = 1; /* a parameter, or an input before the start values are computed from it */
+    }
+    /* what the values set outdate, also those set before one that failed: once running, an
+       input outdates only the outputs that depend on it (and the derivatives) */
+    if (outdated) {
+        m->inputs_changed |= outdated;
+        m->states_unexposed = 1;
     }
     if (changed) m->outputs_stale = 1;
-    return fmi2OK;
+    return status;
 }
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real value[]) {
@@ -348,7 +366,9 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
         if (!isfinite(value[k]))
             return fmu_fail(m, "fmi2SetRealInputDerivatives: derivative of '%s' = %g is not finite",
                             fmu_variable_of(vr[k])->name, value[k]);
-        m->input_derivatives[(size_t)a->slot * FMU_MAX_INPUT_DERIVATIVE_ORDER + (size_t)(order[k] - 1)] = value[k];
+        /* a first derivative kept as d + 0.0, the sum fmu_input's first-order extrapolation takes of it */
+        m->input_derivatives[(size_t)a->slot * FMU_MAX_INPUT_DERIVATIVE_ORDER + (size_t)(order[k] - 1)] =
+            order[k] == 1 ? value[k] + 0.0 : value[k];
         if (order[k] == 2 && (value[k] != 0.0 || signbit(value[k]))) m->second_order_inputs = 1;
     }
     return fmi2OK;
@@ -356,7 +376,9 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                                         const fmi2Integer order[], fmi2Real value[]) {
+    const int max_order = fmu_the_model()->max_output_derivative_order;
     fmi2Status status = fmi2OK;
+    uint64_t inputs = 0; /* the inputs the outputs asked for depend on */
     INSTANCE(c);
     REQUIRE_CS("fmi2GetRealOutputDerivatives", LEGAL_OUTPUT_DERIVATIVES);
     REQUIRE_ARG(n == 0 || (vr && order && value), "fmi2GetRealOutputDerivatives", "vr, order and value");
@@ -365,12 +387,17 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
         if (!a) return fmi2Error;
         if (!(a->flags & FMU_ACCESS_OUTPUT))
             return fmu_fail(m, "fmi2GetRealOutputDerivatives: '%s' is not an output", fmu_variable_of(vr[k])->name);
-        if (order[k] < 1 || order[k] > fmu_the_model()->max_output_derivative_order || !model_hooks.output_derivative)
+        if (order[k] < 1 || order[k] > max_order)
             return fmu_fail(m, "fmi2GetRealOutputDerivatives: order %d for '%s' is outside 1..%d", (int)order[k],
-                            fmu_variable_of(vr[k])->name, fmu_the_model()->max_output_derivative_order);
-        status = fmu_worst(status, model_hooks.output_derivative(m, a->slot, (int)order[k], &value[k]));
-        if (status > fmi2Warning) return fmu_hook_failed(m, "fmi2GetRealOutputDerivatives", "output_derivative", status);
+                            fmu_variable_of(vr[k])->name, max_order);
+        inputs |= a->inputs;
     }
+    /* the outputs hook writes the derivatives with the outputs: brought up to date as fmi2GetReal does */
+    if ((m->state & FMU_RUNNING) && (m->outputs_stale || (inputs & m->inputs_changed))) {
+        status = fmu_update_outputs(m, "fmi2GetRealOutputDerivatives");
+        if (status > fmi2Warning) return status;
+    }
+    for (size_t k = 0; k < n; k++) value[k] = *fmu_output_derivative(m, fmu_the_model()->access[vr[k]].slot, order[k]);
     return status;
 }
 

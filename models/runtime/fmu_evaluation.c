@@ -9,12 +9,24 @@
 /* set at the communication point (canInterpolateInputs).              */
 
 /* Without second derivatives the usual first-order extrapolation: t >= m->time, so the
-   second-order term is +0.0, and the sum is the same one without its two multiplications. */
+   second-order term is +0.0, and d[0] + 0.0 the same sum without its two multiplications
+   (fmi2SetRealInputDerivatives keeps the first derivative as that sum: not added in every stage). */
 static double fmu_input(const FmuInstance *m, int slot, double t) {
     const double *d = &m->input_derivatives[(size_t)slot * FMU_MAX_INPUT_DERIVATIVE_ORDER];
     double dt = t - m->time;
-    if (!m->second_order_inputs) return m->r[slot] + dt * (d[0] + 0.0);
+    if (!m->second_order_inputs) return m->r[slot] + dt * d[0];
     return m->r[slot] + dt * (d[0] + 0.5 * dt * d[1]);
+}
+
+/* Where d^order/dt^order of the Real output in slot is kept (order 1..max_output_derivative_order). */
+static FMU_INLINE double *fmu_output_derivative(const FmuInstance *m, int slot, int order) {
+    return &m->output_derivatives[(size_t)slot * (size_t)fmu_the_model()->max_output_derivative_order +
+                                  (size_t)(order - 1)];
+}
+
+/* Written by the outputs hook with the outputs, so that fmi2GetRealOutputDerivatives only copies. */
+static void fmu_set_output_derivative(FmuInstance *m, int slot, int order, double value) {
+    *fmu_output_derivative(m, slot, order) = value;
 }
 
 /* Whether an input's second derivative is other than +0.0 (after a state restore). */
@@ -69,7 +81,7 @@ static const FmuVariable *fmu_nonfinite_result(const FmuInstance *m) {
     return NULL;
 }
 
-static fmi2Status fmu_refuse_nonfinite(FmuInstance *m, const FmuVariable *v, const char *call) {
+static FMU_COLD fmi2Status fmu_refuse_nonfinite(FmuInstance *m, const FmuVariable *v, const char *call) {
     return fmu_fail(m, "%s: variable '%s' = %g at t = %.17g is not a finite number; "
                        "check the parameters and inputs", call, v->name, m->r[v->slot], m->time);
 }

@@ -61,9 +61,12 @@ static const char *fmu_state_name(FmuLifecycle s) {
     }
 }
 
-static void fmu_refuse_call(FmuInstance *m, const char *call) {
+static FMU_COLD void fmu_refuse_call(FmuInstance *m, const char *call) {
     fmu_fail(m, "%s is not allowed in state %s", call, fmu_state_name(m->state));
 }
+
+/* The trace of a call with debug logging on (logCalls). */
+static FMU_COLD void fmu_trace_call(FmuInstance *m, const char *call) { fmu_log(m, fmi2OK, "logCalls", "%s", call); }
 
 /* Every entry point starts here: a null instance or a call that is illegal in
    the current state is refused with a logged reason. Inlined (a hot path: a
@@ -71,7 +74,7 @@ static void fmu_refuse_call(FmuInstance *m, const char *call) {
 static FMU_INLINE int fmu_allowed(FmuInstance *m, const char *call, int legal_states) {
     if (!m) return 0;
     if (m->state & legal_states) {
-        if (m->logging_on) fmu_log(m, fmi2OK, "logCalls", "%s", call);
+        if (m->logging_on) fmu_trace_call(m, call);
         return 1;
     }
     fmu_refuse_call(m, call);
@@ -120,6 +123,7 @@ static void fmu_free_instance(FmuInstance *m) {
     fmu_free(m, m->b);
     fmu_free(m, m->x);
     fmu_free(m, m->input_derivatives);
+    fmu_free(m, m->output_derivatives);
     fmu_free(m, m->work);
     fmu_free(m, m->trial);
     fmu_free(m, m->name);
@@ -164,9 +168,13 @@ static FmuInstance *fmu_instantiate(fmi2String name, fmi2Type type, fmi2String g
     m->x = fmu_calloc(m, md->n_states + md->n_discrete, sizeof(double));
     m->discrete = m->x ? m->x + md->n_states : NULL;
     m->input_derivatives = fmu_calloc(m, md->n_real * FMU_MAX_INPUT_DERIVATIVE_ORDER, sizeof(double));
+    m->output_derivatives = md->max_output_derivative_order
+                                ? fmu_calloc(m, md->n_real * (size_t)md->max_output_derivative_order, sizeof(double))
+                                : NULL;
     m->work = fmu_calloc(m, md->n_states, sizeof(double));
     m->trial = fmu_calloc(m, md->n_discrete + md->n_states, sizeof(double));
     if (!m->name || (md->n_real && (!m->r || !m->input_derivatives)) || (md->n_integer && !m->i) ||
+        (md->n_real && md->max_output_derivative_order && !m->output_derivatives) ||
         (md->n_boolean && !m->b) || (md->n_string && !m->s) ||
         (md->n_states + md->n_discrete && !m->x) || (md->n_states && !m->work) ||
         (md->n_discrete + md->n_states && !m->trial)) {

@@ -31,17 +31,10 @@ static FMU_INLINE void fmu_rk4(FmuInstance *m, double *x, double *xs, double t, 
     for (int j = 0; j < n; j++) x[j] += h / 6.0 * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j]);
 }
 
-/* Whether every state is finite, tested on the bits: a double is Inf or NaN when its
-   exponent field is all ones, and only then does adding one to that field carry into
-   the sign bit. Integer operations with no branch, which the compiler vectorises. */
+/* Whether every state is finite: integer operations with no branch, which the compiler vectorises. */
 static int fmu_states_finite(const FmuInstance *m) {
-    const uint64_t exponent = 0x7ff0000000000000u, one = 0x0010000000000000u;
     uint64_t carry = 0;
-    for (size_t j = 0; j < fmu_the_model()->n_states; j++) {
-        uint64_t bits;
-        memcpy(&bits, &m->x[j], sizeof bits);
-        carry |= (bits & exponent) + one;
-    }
+    for (size_t j = 0; j < fmu_the_model()->n_states; j++) carry |= fmu_nonfinite_carry(m->x[j]);
     return !(carry >> 63);
 }
 

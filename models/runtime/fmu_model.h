@@ -103,7 +103,8 @@ typedef struct FmuHooks {
     /* dx = f(t, x) with inputs read through fmu_input(m, slot, t). x holds the states and
        after them the discrete memory (FMU_MEMORY(x)): read it there, not through m->discrete. */
     void (*derivatives)(FmuInstance *m, double t, const double *x, double *dx);
-    /* Write every output (and calculated variable) at time t from states x. */
+    /* Write every output (and calculated variable) at time t from states x, and the output
+       derivatives the model offers (max_output_derivative_order) with fmu_set_output_derivative. */
     fmi2Status (*outputs)(FmuInstance *m, double t, const double *x);
     /* Optional: write, as outputs does, every output that depends on no input
        (an empty `depends`) and every one that carries a `limit`, and nothing
@@ -127,8 +128,6 @@ typedef struct FmuHooks {
     /* Optional (Model Exchange): the model's n_event_indicators at time t and
        states x; a sign change is a state event. */
     void (*event_indicators)(FmuInstance *m, double t, const double *x, double *z);
-    /* Optional: d^order/dt^order of the Real output in `slot` at the current time. */
-    fmi2Status (*output_derivative)(FmuInstance *m, int slot, int order, double *value);
     /* Optional, with `may_rest` in variables.toml: whether the states from
        FMU_N_MOVING_STATES on rest for the current parameters (their derivatives
        are +0.0 whatever the states and inputs), so that a step integrates the
@@ -177,6 +176,7 @@ struct FmuInstance {
     double *x;                /* continuous states */
     double *discrete;         /* model memory saved with the FMU state: x + n_states (FMU_MEMORY(x)) */
     double *input_derivatives;/* [slot][order-1] for Real inputs */
+    double *output_derivatives;/* [slot][order-1] for Real outputs, with them (NULL: none offered) */
     int second_order_inputs;  /* an input's second derivative is other than +0.0 (else fmu_input skips it) */
     double *work;             /* n_states: the derivatives fmu_expose_states fills the variables from */
     double *trial;            /* n_discrete + n_states: a trial discrete update (Model Exchange step events) */
@@ -207,6 +207,7 @@ struct FmuInstance {
 #define FMU_SERVICE static
 #endif
 FMU_SERVICE double fmu_input(const FmuInstance *m, int slot, double t);
+FMU_SERVICE void fmu_set_output_derivative(FmuInstance *m, int slot, int order, double value);
 FMU_SERVICE void fmu_log(FmuInstance *m, fmi2Status status, const char *category, const char *fmt, ...)
 #if defined(__GNUC__)
     __attribute__((format(printf, 4, 5)))

@@ -21,6 +21,14 @@
 #define FMU_INLINE inline
 #endif
 
+/* A failure's path: out of the hot paths' way, so that their branches to it are taken as
+   unlikely and their registers need not survive it. */
+#if defined(__GNUC__)
+#define FMU_COLD __attribute__((noinline))
+#else
+#define FMU_COLD
+#endif
+
 /* The one model of this translation unit (fmu.c defines it before including the runtime). An
    instance holds no pointer to it: what the runtime reads of it are constants, which the
    compiler folds in the hot paths, where a pointer would be loaded on every call. */

@@ -4,6 +4,15 @@
  * declared bounds, and the copy of one value in or out of an instance.
  */
 
+/* A double is Inf or NaN when its exponent field is all ones, and only then does adding one
+   to that field carry into the sign bit: the OR of these carries over many values has bit 63
+   set when any is not finite. A few integer operations, no branch. */
+static FMU_INLINE uint64_t fmu_nonfinite_carry(double value) {
+    uint64_t bits;
+    memcpy(&bits, &value, sizeof bits);
+    return (bits & 0x7ff0000000000000u) + 0x0010000000000000u;
+}
+
 static FMU_INLINE const FmuVariable *fmu_variable(FmuInstance *m, fmi2ValueReference vr, FmuType type,
                                                   const char *call) {
     const FmuModel *md = fmu_the_model();
@@ -17,10 +26,14 @@ static FMU_INLINE const FmuVariable *fmu_variable(FmuInstance *m, fmi2ValueRefer
 
 /* What the value calls check of vr, when it is a variable of that type; else NULL, with
    fmu_variable's failure. The packed table keeps the hot path to a few loads per value. */
+static FMU_COLD void fmu_refuse_reference(FmuInstance *m, fmi2ValueReference vr, FmuType type, const char *call) {
+    fmu_variable(m, vr, type, call);
+}
+
 static FMU_INLINE const FmuAccess *fmu_access(FmuInstance *m, fmi2ValueReference vr, FmuType type, const char *call) {
     const FmuModel *md = fmu_the_model();
     if (vr < md->n_vr && (md->access[vr].flags & FMU_ACCESS_TYPE(type))) return &md->access[vr];
-    fmu_variable(m, vr, type, call);
+    fmu_refuse_reference(m, vr, type, call);
     return NULL;
 }
 

@@ -16,8 +16,8 @@ void road_outputs(void *p, double *height, double *velocity, double *d_height, d
     fmu_before_get(m, "direct");
     *height = m->r[R_front_height];
     *velocity = m->r[R_front_velocity];
-    if (d_height) model_hooks.output_derivative(m, R_front_height, 1, d_height);
-    if (d_velocity) model_hooks.output_derivative(m, R_front_velocity, 1, d_velocity);
+    if (d_height) *d_height = *fmu_output_derivative(m, R_front_height, 1);
+    if (d_velocity) *d_velocity = *fmu_output_derivative(m, R_front_velocity, 1);
 }
 
 int road_step(void *p, double t, double h) { return fmu_do_step(p, t, h) > fmi2Warning; }
