@@ -33,19 +33,22 @@ static fmi2Status start(FmuInstance *m) {
     return fmi2OK;
 }
 
+/* The bounded x2 - x0: from the states and the road input as set at the communication point. */
+static double body_road_displacement(const FmuInstance *m, const double *x) { return x[X_z2] - m->r[R_road_height]; }
+
 /* The outputs of the states alone and the bounded body_road_displacement. */
 static void state_outputs(FmuInstance *m, double t, const double *x) {
     (void)t;
     quarter_car_kinematics(m, x);
-    m->r[R_body_road_displacement] = x[X_z2] - m->r[R_road_height];
+    m->r[R_body_road_displacement] = body_road_displacement(m, x);
 }
 
 static fmi2Status outputs(FmuInstance *m, double t, const double *x) {
     double dx[FMU_N_STATES];
     double tyre = quarter_car_tyre_force(m, t, x);
     quarter_car_motion(m, x, tyre, suspension_force(m, t, x), dx);
-    quarter_car_outputs(m, x, dx, tyre);
-    state_outputs(m, t, x);
+    quarter_car_outputs(m, x, dx, tyre); /* with the kinematics */
+    m->r[R_body_road_displacement] = body_road_displacement(m, x);
     m->r[R_actuator_force] = actuator_force(m, t, x);
     return fmi2OK;
 }

@@ -81,7 +81,7 @@ static const FmuVariable *fmu_nonfinite_result(const FmuInstance *m) {
     return NULL;
 }
 
-static FMU_COLD fmi2Status fmu_refuse_nonfinite(FmuInstance *m, const FmuVariable *v, const char *call) {
+static fmi2Status fmu_refuse_nonfinite(FmuInstance *m, const FmuVariable *v, const char *call) {
     return fmu_fail(m, "%s: variable '%s' = %g at t = %.17g is not a finite number; "
                        "check the parameters and inputs", call, v->name, m->r[v->slot], m->time);
 }

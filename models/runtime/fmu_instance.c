@@ -61,12 +61,12 @@ static const char *fmu_state_name(FmuLifecycle s) {
     }
 }
 
-static FMU_COLD void fmu_refuse_call(FmuInstance *m, const char *call) {
+static FMU_OUT_OF_LINE void fmu_refuse_call(FmuInstance *m, const char *call) {
     fmu_fail(m, "%s is not allowed in state %s", call, fmu_state_name(m->state));
 }
 
 /* The trace of a call with debug logging on (logCalls). */
-static FMU_COLD void fmu_trace_call(FmuInstance *m, const char *call) { fmu_log(m, fmi2OK, "logCalls", "%s", call); }
+static FMU_OUT_OF_LINE void fmu_trace_call(FmuInstance *m, const char *call) { fmu_log(m, fmi2OK, "logCalls", "%s", call); }
 
 /* Every entry point starts here: a null instance or a call that is illegal in
    the current state is refused with a logged reason. Inlined (a hot path: a

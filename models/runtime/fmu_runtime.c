@@ -21,12 +21,11 @@
 #define FMU_INLINE inline
 #endif
 
-/* A failure's path: out of the hot paths' way, so that their branches to it are taken as
-   unlikely and their registers need not survive it. */
+/* A refusal's path, kept out of line: the hot paths that branch to it stay small. */
 #if defined(__GNUC__)
-#define FMU_COLD __attribute__((noinline))
+#define FMU_OUT_OF_LINE __attribute__((noinline))
 #else
-#define FMU_COLD
+#define FMU_OUT_OF_LINE
 #endif
 
 /* The one model of this translation unit (fmu.c defines it before including the runtime). An

@@ -30,7 +30,7 @@ static void fmu_log(FmuInstance *m, fmi2Status status, const char *category, con
 }
 
 /* Log an error, put the instance into the Error state and return fmi2Error. */
-static FMU_COLD fmi2Status fmu_fail(FmuInstance *m, const char *fmt, ...)
+static fmi2Status fmu_fail(FmuInstance *m, const char *fmt, ...)
 #if defined(__GNUC__)
     __attribute__((format(printf, 2, 3)))
 #endif
@@ -47,7 +47,7 @@ static fmi2Status fmu_fail(FmuInstance *m, const char *fmt, ...) {
 static fmi2Status fmu_worst(fmi2Status a, fmi2Status b) { return a > b ? a : b; }
 
 /* A model hook refused: the model said why (or not); say which call failed. */
-static FMU_COLD fmi2Status fmu_hook_failed(FmuInstance *m, const char *call, const char *hook, fmi2Status status) {
+static fmi2Status fmu_hook_failed(FmuInstance *m, const char *call, const char *hook, fmi2Status status) {
     fmu_log(m, status, status == fmi2Discard ? "logStatusDiscard" : "logStatusError",
             "%s: the model's %s failed (status %d)", call, hook, (int)status);
     m->state = FMU_ERROR;

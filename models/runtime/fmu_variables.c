@@ -26,7 +26,7 @@ static FMU_INLINE const FmuVariable *fmu_variable(FmuInstance *m, fmi2ValueRefer
 
 /* What the value calls check of vr, when it is a variable of that type; else NULL, with
    fmu_variable's failure. The packed table keeps the hot path to a few loads per value. */
-static FMU_COLD void fmu_refuse_reference(FmuInstance *m, fmi2ValueReference vr, FmuType type, const char *call) {
+static FMU_OUT_OF_LINE void fmu_refuse_reference(FmuInstance *m, fmi2ValueReference vr, FmuType type, const char *call) {
     fmu_variable(m, vr, type, call);
 }
 
