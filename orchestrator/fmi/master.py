@@ -358,16 +358,15 @@ class _Run:
         data = self.recording.empty_data(self.n_steps)
         t0, h, first = self.recording.start_time, self.recording.step, self.recording.first
         transfers = [call for call in self.calls if isinstance(call, _Transfer)]  # each read once, in plan order
-        args = native.arguments(list(self.instances.values()), transfers, self.calls, self.readers)
+        plan = native.plan(list(self.instances.values()), transfers, self.calls, self.readers, self.derivatives)
         failure = native.CoreFailure()
         out = data.ctypes.data_as(POINTER(c_double))
         self.progress(0, self.n_steps)
         for k0 in range(0, self.n_steps + 1, self.CHUNK):
             k1 = min(k0 + self.CHUNK, self.n_steps + 1)
-            if lib.cosim_run(*args, int(self.derivatives), t0, h, self.n_steps, first, k0, k1, out, data.shape[1],
-                             byref(failure)):
+            if lib.cosim_run(byref(plan), t0, h, self.n_steps, first, k0, k1, out, data.shape[1], byref(failure)):
                 inst = list(self.instances.values())[failure.fmu]
                 inst.time = t0 + failure.step * h
-                raise inst.failure(native.CALLS[failure.call], failure.status)
+                raise inst.failure(native.FUNCTIONS[failure.call], failure.status)
             self.progress(min(k1, self.n_steps), self.n_steps)
         return data

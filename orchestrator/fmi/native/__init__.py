@@ -5,7 +5,8 @@ the system's C compiler on first use and cached per source version.
 stderr, once) when it cannot be built; the master then runs in Python. The
 cache folder is kept private (0700, refused unless owned by this user) and a
 library is loaded only if its sha256 is the one recorded when it was compiled:
-anything else found at its path is compiled over.
+anything else found at its path is compiled over. `plan()` compiles the
+master's calls of one communication point into the flat list cosim_run makes.
 """
 
 from __future__ import annotations
@@ -16,11 +17,12 @@ import stat
 import subprocess
 import sys
 import tempfile
-from ctypes import POINTER, Structure, c_double, c_int, c_long, c_uint, c_void_p
+from ctypes import POINTER, Structure, addressof, c_double, c_int, c_long, c_size_t, c_void_p, sizeof
 from functools import lru_cache
 from pathlib import Path
 
 from orchestrator.files import sha256
+from orchestrator.fmi.instance import GET, SET
 from orchestrator.fmi.value_kinds import C_TYPE
 
 SOURCE = Path(__file__).resolve().parent / "cosim_core.c"
@@ -30,42 +32,47 @@ SOURCE = Path(__file__).resolve().parent / "cosim_core.c"
 FLAGS = ("-O3",)
 
 
-#: the functions of CoreFmu, in its order after the component
-FUNCTIONS = ("fmi2GetReal", "fmi2SetReal", "fmi2GetInteger", "fmi2SetInteger", "fmi2GetBoolean", "fmi2SetBoolean",
-             "fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives", "fmi2DoStep")
+#: the FMI functions the core calls; CoreFailure.call is the index of the one that failed
+FUNCTIONS = (*GET.values(), *SET.values(), "fmi2GetRealOutputDerivatives", "fmi2SetRealInputDerivatives",
+             "fmi2DoStep")
+
+#: CoreGather.how (cosim_core.c's GATHER_*)
+GATHER_REALS, GATHER_INTEGERS, GATHER_SCALED_VALUES, GATHER_SCALED_RATES = range(4)
 
 
-class CoreFmu(Structure):
-    _fields_ = [("component", c_void_p)] + [(name, c_void_p) for name in FUNCTIONS]
+class CoreGather(Structure):
+    _fields_ = [("how", c_int), ("n", c_int), ("sources", c_void_p), ("to", c_void_p), ("factor", c_void_p),
+                ("offset", c_void_p)]
 
 
-#: value_kinds.KIND's kinds as cosim_core.c numbers them
-KIND_CODES = {"Real": 0, "Integer": 1, "Boolean": 2}
+class CoreCall(Structure):
+    _fields_ = [("function", c_void_p), ("component", c_void_p), ("vrs", c_void_p), ("n", c_size_t),
+                ("values", c_void_p), ("orders", c_void_p), ("gather", c_void_p), ("fmu", c_int), ("code", c_int)]
 
 
-class CoreTransfer(Structure):
-    _fields_ = [("fmu", c_int), ("kind", c_int), ("n", c_int), ("vrs", POINTER(c_uint)), ("values", c_void_p),
-                ("derivatives", POINTER(c_double)), ("orders", POINTER(c_int))]
+class CoreStep(Structure):
+    _fields_ = [("do_step", c_void_p), ("component", c_void_p), ("code", c_int)]
 
 
-class CoreWrite(Structure):
-    _fields_ = [("fmu", c_int), ("kind", c_int), ("n", c_int), ("vrs", POINTER(c_uint)), ("whole", c_int),
-                ("source", POINTER(c_int)), ("index", POINTER(c_int)), ("with_derivatives", c_int),
-                ("values", c_void_p), ("derivatives", POINTER(c_double)), ("orders", POINTER(c_int)),
-                ("factor", POINTER(c_double)), ("offset", POINTER(c_double))]
+class CoreRecorded(Structure):
+    """A CoreRecordedReal or a CoreRecordedInteger: they differ only in what `source` points to."""
+    _fields_ = [("source", c_void_p), ("column", c_int)]
 
 
-class CoreReader(Structure):
-    _fields_ = [("fmu", c_int), ("kind", c_int), ("n", c_int), ("vrs", POINTER(c_uint)), ("columns", POINTER(c_int)),
+class CoreOp(Structure):
+    """Room for cosim_run to link a call into: only its size matters here."""
+    _fields_ = [("function", c_void_p), ("context", c_void_p), ("vrs", c_void_p), ("n", c_size_t),
                 ("values", c_void_p)]
+
+
+class CorePlan(Structure):
+    _fields_ = [("calls", c_void_p), ("n_propagate", c_int), ("n_record", c_int), ("ops", c_void_p),
+                ("reals", c_void_p), ("n_reals", c_int), ("integers", c_void_p), ("n_integers", c_int),
+                ("steps", c_void_p), ("n_fmus", c_int)]
 
 
 class CoreFailure(Structure):
     _fields_ = [("step", c_long), ("fmu", c_int), ("call", c_int), ("status", c_int)]
-
-
-#: CoreFailure.call: 1 + the called function's index in FUNCTIONS
-CALLS = {1 + k: name for k, name in enumerate(FUNCTIONS)}
 
 
 def _cache_dir() -> Path:
@@ -119,9 +126,8 @@ def core():
               file=sys.stderr)
         return None
     lib.cosim_run.restype = c_int
-    lib.cosim_run.argtypes = [POINTER(CoreFmu), c_int, POINTER(CoreTransfer), POINTER(CoreWrite),
-                              POINTER(c_int), c_int, POINTER(CoreReader), c_int, c_int, c_double, c_double, c_long,
-                              c_long, c_long, c_long, POINTER(c_double), c_int, POINTER(CoreFailure)]
+    lib.cosim_run.argtypes = [POINTER(CorePlan), c_double, c_double, c_long, c_long, c_long, c_long,
+                              POINTER(c_double), c_int, POINTER(CoreFailure)]
     return lib
 
 
@@ -129,51 +135,94 @@ def _function(inst, name: str) -> int:
     return ctypes.cast(getattr(inst.slave.dll, name), c_void_p).value
 
 
-def _untyped(array) -> c_void_p:
-    """A void pointer to a value array of any kind; stored in a structure, it keeps the array alive."""
-    return ctypes.cast(array, c_void_p)
+def _address(data, i: int = 0) -> int | None:
+    """The address of a ctypes object, or of item i of an array; None (NULL) for no object."""
+    if data is None:
+        return None
+    return addressof(data) + (i * sizeof(data._type_) if i else 0)
 
 
-def arguments(instances: list, transfers: list, calls: list, readers: list) -> tuple:
-    """The first eight arguments of cosim_run for the master's instances, transfers, calls (the reads
-    and writes of one communication point, in order) and readers.
+def _array(kind, items: list):
+    """A ctypes array of the items."""
+    return (kind * len(items))(*items)
 
-    The ctypes arrays the structures point into are the master's own (and
-    arrays made here are referenced by the structures), so they live as long
-    as the returned tuple.
+
+class _Compiler:
+    """Compiles reads and writes into CoreCalls, holding every array they point into that no one else holds."""
+
+    def __init__(self, instances: list, longest: int):
+        self.position = {id(inst): k for k, inst in enumerate(instances)}
+        self.ones = (c_int * longest)(*([1] * longest))  # the derivative orders of every derivatives call
+        self.calls: list[CoreCall] = []
+        self.arrays: list = [self.ones]
+
+    def call(self, inst, name: str, vrs, values, rates: bool = False, gather: CoreGather | None = None) -> None:
+        """name(vrs, values) of inst, with the orders before the values when it passes `rates`, after the gather."""
+        if gather is not None:
+            self.arrays.append(gather)
+        self.calls.append(CoreCall(_function(inst, name), inst.c, _address(vrs), len(vrs), _address(values),
+                                   _address(self.ones) if rates else None, _address(gather),
+                                   self.position[id(inst)], FUNCTIONS.index(name)))
+
+    def gather(self, how: int, arrays: list, index: list, to, factor=None, offset=None) -> CoreGather:
+        """to[j] = arrays[j][index[j]], scaled as `how` says."""
+        sources = _array(c_void_p, [_address(a, i) for a, i in zip(arrays, index)])
+        self.arrays += [sources, to, factor, offset]
+        return CoreGather(how, len(index), _address(sources), _address(to), _address(factor), _address(offset))
+
+    def read(self, transfer, derivatives: bool) -> None:
+        self.call(transfer.source, GET[transfer.kind], transfer.vrs, transfer.values)
+        if derivatives and transfer.derivatives is not None:
+            self.call(transfer.source, "fmi2GetRealOutputDerivatives", transfer.vrs, transfer.derivatives, rates=True)
+
+    def write(self, write, derivatives: bool) -> None:
+        m, first = len(write.index), write.sources[0]
+        with_rates = derivatives and write.interpolates
+        if write.scaling is None and all(t is first for t in write.sources) and write.index == list(range(m)):
+            # the first m values of one transfer as they are: set from its own arrays
+            self.call(write.instance, SET[write.kind], write.vrs, first.values)
+            if with_rates:
+                self.call(write.instance, "fmi2SetRealInputDerivatives", write.vrs, first.derivatives, rates=True)
+            return
+        values, factor, offset = (C_TYPE[write.kind] * m)(), None, None
+        if write.scaling is None:
+            how = GATHER_REALS if write.kind == "Real" else GATHER_INTEGERS
+        else:
+            how = GATHER_SCALED_VALUES
+            factor, offset = ((c_double * m)(*scale) for scale in write.scaling)
+        self.call(write.instance, SET[write.kind], write.vrs, values,
+                  gather=self.gather(how, [t.values for t in write.sources], write.index, values, factor, offset))
+        if with_rates:
+            how = GATHER_REALS if write.scaling is None else GATHER_SCALED_RATES
+            rates = (c_double * m)()
+            self.call(write.instance, "fmi2SetRealInputDerivatives", write.vrs, rates, rates=True,
+                      gather=self.gather(how, [t.derivatives for t in write.sources], write.index, rates, factor))
+
+
+def plan(instances: list, transfers: list, calls: list, readers: list, derivatives: bool) -> CorePlan:
+    """cosim_run's plan for the master's instances, transfers, calls (the reads and writes of one
+    communication point, in order) and readers, passing output derivatives on when `derivatives`.
+
+    The plan points into the master's own ctypes arrays and into arrays made
+    here, which it holds (plan.arrays), so both live as long as the plan.
     """
-    position = {id(inst): k for k, inst in enumerate(instances)}
-    which = {id(transfer): k for k, transfer in enumerate(transfers)}
-    fmus = (CoreFmu * len(instances))(*[
-        CoreFmu(inst.c, *[_function(inst, name) for name in FUNCTIONS]) for inst in instances])
-    reads = (CoreTransfer * len(transfers))()
-    for t, transfer in zip(reads, transfers):
-        t.fmu, t.kind, t.vrs = position[id(transfer.source)], KIND_CODES[transfer.kind], transfer.vrs
-        t.n, t.values = len(transfer.values), _untyped(transfer.values)
-        if transfer.derivatives is not None:
-            t.derivatives, t.orders = transfer.derivatives, transfer.orders
-    writes = [call for call in calls if id(call) not in which]  # a call is a read when it is one of the transfers
-    sets = (CoreWrite * len(writes))()
-    for g, write in zip(sets, writes):
-        m = len(write.index)
-        g.fmu, g.kind, g.n, g.vrs = position[id(write.instance)], KIND_CODES[write.kind], m, write.vrs
-        g.with_derivatives = int(bool(write.interpolates))
-        g.orders = (c_int * m)(*([1] * m))
-        source = [which[id(t)] for t in write.sources]
-        if write.scaling is None and len(set(source)) == 1 and write.index == list(range(m)):
-            g.whole = source[0]  # the first m values of one transfer as they are: set from its own arrays
-            continue
-        g.whole = -1
-        g.source, g.index = (c_int * m)(*source), (c_int * m)(*write.index)
-        g.values, g.derivatives = _untyped((C_TYPE[write.kind] * m)()), (c_double * m)()
-        if write.scaling is not None:  # NULL pointers mean identity: values are copied unchanged
-            g.factor, g.offset = (c_double * m)(*write.scaling[0]), (c_double * m)(*write.scaling[1])
-    # a read is its transfer's number, a write -1 - its number among the writes
-    numbers = iter(range(len(writes)))
-    sequence = [which[id(call)] if id(call) in which else -1 - next(numbers) for call in calls]
-    records = (CoreReader * len(readers))()
-    for r, reader in zip(records, readers):
-        r.fmu, r.kind, r.n = position[id(reader.instance)], KIND_CODES[reader.kind], len(reader.columns)
-        r.vrs, r.values = reader.vrs, _untyped(reader.values)
-        r.columns = (c_int * len(reader.columns))(*reader.columns)
-    return fmus, len(instances), reads, sets, (c_int * len(sequence))(*sequence), len(sequence), records, len(readers)
+    reads = {id(transfer) for transfer in transfers}  # a call is a read when it is one of the transfers
+    compiler = _Compiler(instances, max((len(call.vrs) for call in calls), default=0))
+    for call in calls:
+        if id(call) in reads:
+            compiler.read(call, derivatives)
+        else:
+            compiler.write(call, derivatives)
+    n_propagate = len(compiler.calls)
+    reals, integers = [], []
+    for reader in readers:
+        compiler.call(reader.instance, GET[reader.kind], reader.vrs, reader.values)
+        (reals if reader.kind == "Real" else integers).extend(
+            CoreRecorded(_address(reader.values, j), column) for j, column in enumerate(reader.columns))
+    steps = [CoreStep(_function(inst, "fmi2DoStep"), inst.c, FUNCTIONS.index("fmi2DoStep")) for inst in instances]
+    table, ops = _array(CoreCall, compiler.calls), (CoreOp * len(compiler.calls))()
+    reals, integers, steps = _array(CoreRecorded, reals), _array(CoreRecorded, integers), _array(CoreStep, steps)
+    core_plan = CorePlan(_address(table), n_propagate, len(table) - n_propagate, _address(ops), _address(reals),
+                         len(reals), _address(integers), len(integers), _address(steps), len(steps))
+    core_plan.arrays = [*compiler.arrays, table, ops, reals, integers, steps]
+    return core_plan
