@@ -494,6 +494,7 @@ def variables_header(model: Model) -> str:
     position = {v.name: k for k, v in enumerate(model.variables)}
     limits = [f"{{{k}, {position[v.limit]}}}" for k, v in enumerate(model.variables) if v.limit]
     out.append(f"enum {{ FMU_N_LIMITS = {len(limits)} }};")
+    out.append(f"enum {{ FMU_N_INPUTS = {sum(v.causality == 'input' for v in model.variables)} }};")
     if limits:  # C has no empty arrays: without limits the model points nowhere
         out.append("static const FmuLimit FMU_LIMITS[] = {" + ", ".join(limits) + "};")
     # every computed Real the runtime checks for NaN and Inf after computing the outputs (the generated

@@ -139,7 +139,7 @@ static void wheel_outputs(FmuInstance *m, const Wheel *w, int height, int veloci
 
 static fmi2Status outputs(FmuInstance *m, double t, const double *x) {
     double *r = m->r;
-    Wheel front, rear;
+    Wheel front = {0.0, 0.0, 0.0}, rear = front; /* for the compiler: road_eval fills what it is given */
     (void)x;
     r[R_distance] = r[R_V] * t;
     fmu_set_output_derivative(m, R_distance, 1, r[R_V]);

@@ -180,8 +180,11 @@ static fmi2Status fmu_do_step(FmuInstance *m, double tc, double h) {
     fmu_clear_input_derivatives(m);
     m->outputs_stale = 1;
     m->states_unexposed = 1;
-    if (!md->n_limits) return status; /* nothing to check: the outputs are computed when read */
-    if (model_hooks.state_outputs) { /* the bounded outputs without the others */
+    /* Outputs of no input change only with time and states: those of an FMU without inputs (the
+       Road) are computed here, so that a step after which they cannot be (a road beyond its end)
+       fails, and the read that follows only copies them. Others are computed when read. */
+    if (!md->n_limits && FMU_N_INPUTS) return status;
+    if (model_hooks.state_outputs && FMU_N_INPUTS) { /* the bounded outputs without the others */
         fmu_update_state_outputs(m);
     } else {
         status = fmu_worst(status, fmu_update_outputs(m, "fmi2DoStep"));
