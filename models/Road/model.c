@@ -139,12 +139,11 @@ static void wheel_outputs(FmuInstance *m, const Wheel *w, int height, int veloci
 
 static fmi2Status outputs(FmuInstance *m, double t, const double *x) {
     double *r = m->r;
-    Wheel front = {0.0, 0.0, 0.0}, rear = front; /* for the compiler: road_eval fills what it is given */
+    Wheel front = {0.0, 0.0, 0.0}, rear = front; /* a step's slopes; road_eval fills what it is given */
     (void)x;
     r[R_distance] = r[R_V] * t;
     fmu_set_output_derivative(m, R_distance, 1, r[R_V]);
-    if (m->i[I_source] == RoadSource_step) { /* the derivative of a step is a Dirac impulse: given as 0 */
-        front.dh = front.d2h = rear.dh = rear.d2h = 0.0;
+    if (m->i[I_source] == RoadSource_step) { /* slopes left 0: a step's derivative is a Dirac impulse */
         front.h = step_height(m, t, r[R_step_time]);
         rear.h = step_height(m, t, r[R_step_time] + r[R_wheelbase] / r[R_V]);
     } else {

@@ -66,7 +66,9 @@ static FMU_OUT_OF_LINE void fmu_refuse_call(FmuInstance *m, const char *call) {
 }
 
 /* The trace of a call with debug logging on (logCalls). */
-static FMU_OUT_OF_LINE void fmu_trace_call(FmuInstance *m, const char *call) { fmu_log(m, fmi2OK, "logCalls", "%s", call); }
+static FMU_OUT_OF_LINE void fmu_trace_call(FmuInstance *m, const char *call) {
+    fmu_log(m, fmi2OK, "logCalls", "%s", call);
+}
 
 /* Every entry point starts here: a null instance or a call that is illegal in
    the current state is refused with a logged reason. Inlined (a hot path: a

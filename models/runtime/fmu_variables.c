@@ -13,27 +13,16 @@ static FMU_INLINE uint64_t fmu_nonfinite_carry(double value) {
     return (bits & 0x7ff0000000000000u) + 0x0010000000000000u;
 }
 
-static FMU_INLINE const FmuVariable *fmu_variable(FmuInstance *m, fmi2ValueReference vr, FmuType type,
-                                                  const char *call) {
-    const FmuModel *md = fmu_the_model();
-    if (vr < md->n_vr && md->vr_index[vr] >= 0) {
-        const FmuVariable *v = &md->variables[md->vr_index[vr]];
-        if (v->type == type) return v;
-    }
+static FMU_OUT_OF_LINE void fmu_refuse_reference(FmuInstance *m, fmi2ValueReference vr, const char *call) {
     fmu_fail(m, "%s: value reference %u is not a variable of this type", call, (unsigned)vr);
-    return NULL;
 }
 
-/* What the value calls check of vr, when it is a variable of that type; else NULL, with
-   fmu_variable's failure. The packed table keeps the hot path to a few loads per value. */
-static FMU_OUT_OF_LINE void fmu_refuse_reference(FmuInstance *m, fmi2ValueReference vr, FmuType type, const char *call) {
-    fmu_variable(m, vr, type, call);
-}
-
+/* What the value calls check of vr, when it is a variable of that type (the packed table has
+   the type's bit only then); else NULL, with the failure. A few loads per value. */
 static FMU_INLINE const FmuAccess *fmu_access(FmuInstance *m, fmi2ValueReference vr, FmuType type, const char *call) {
     const FmuModel *md = fmu_the_model();
     if (vr < md->n_vr && (md->access[vr].flags & FMU_ACCESS_TYPE(type))) return &md->access[vr];
-    fmu_refuse_reference(m, vr, type, call);
+    fmu_refuse_reference(m, vr, call);
     return NULL;
 }
 

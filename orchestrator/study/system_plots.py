@@ -135,8 +135,8 @@ def plot_psd(system: SystemResult, scenario: Scenario, path: Path | IO[bytes], r
         ax.set_ylabel(label)
         m = system.metrics[c]
         title(ax, f"{c} = {m.value:#.4g} {UNITS[c].replace('^2', '²')}" +
-                     (f" (exact {system.exact[c]:#.4g})" if system.exact else
-                      f" ({linear.UNSTABLE}: no exact value)" if system.unstable is not None else ""))
+              (f" (exact {system.exact[c]:#.4g})" if system.exact else
+               f" ({linear.UNSTABLE}: no exact value)" if system.unstable is not None else ""))
         for axis in (ax.xaxis, ax.yaxis):  # minor grid lines at 2 and 5 of each decade: 1-2-5, a quarter of
             axis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))  # the ticks (and their cost) of all eight
             decade_labels(axis)
