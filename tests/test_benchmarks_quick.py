@@ -46,7 +46,8 @@ def test_stepping_benchmark_checks_every_system():
                  "HalfCarLimitedState"):
         fmu_path(name)
     out = run_quick("bench_stepping.py")
-    targets = re.findall(r"^target native <= 1\.5x \(e\), (.+): [\d.]+x, (met|NOT met)$", out, re.M)
+    targets = re.findall(r"^target native <= 1\.5x \(e\), (.+): [\d.]+x, (met|NOT met) \(rounds [\d.]+-[\d.]+x\)$", out,
+                         re.M)
     assert [system for system, _ in targets] == ["road + semi-active car + Karnopp",
                                                  "road + active car + StateFeedback",
                                                  "road + half car + HalfCarLimitedState"]

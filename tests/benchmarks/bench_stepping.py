@@ -28,8 +28,10 @@ and for the semi-active system also
 Per macro step: the CPU time of the thread that steps (the machine is shared:
 wall time would count the other jobs' time slices; ecos, a process of its
 own, is timed by its wall time), medians of --repeats runs; the targets (native <= 1.5x (e) for
-every system, ...) are printed with whether each is met. A results check that
-fails makes the script exit 1. Writes results/bench/bench.csv (not with --quick).
+every system, ...) are printed with whether each is met, and beside each ratio the range of the
+ratios of single rounds (a round runs native and (e) back to back): on this shared machine the
+native core's time moves with the other tenants' load much more than loop (e)'s does. A results
+check that fails makes the script exit 1. Writes results/bench/bench.csv (not with --quick).
 """
 
 from __future__ import annotations
@@ -258,7 +260,10 @@ def main() -> int:
               f"{mono / e if mono else float('nan'):15.2f}")
     for b in BENCHES:
         ratio = us[(b.name, "native")] / us[(b.name, "e")]
-        print(f"target native <= {NATIVE_TARGET:g}x (e), {b.name}: {ratio:.2f}x, {verdict(ratio <= NATIVE_TARGET)}")
+        # each round's native and (e) run back to back: how far the machine moved the ratio between rounds
+        rounds = [n / e for n, e in zip(times[(b.name, "native")], times[(b.name, "e")])]
+        print(f"target native <= {NATIVE_TARGET:g}x (e), {b.name}: {ratio:.2f}x, {verdict(ratio <= NATIVE_TARGET)} "
+              f"(rounds {min(rounds):.2f}-{max(rounds):.2f}x)")
     for b in BENCHES:
         same, how = agreement(results[(b.name, "e")], results[(b.name, "native")])
         ok &= same
