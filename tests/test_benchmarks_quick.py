@@ -41,7 +41,8 @@ def test_benchmark_runs_quickly(script):
 
 def test_stepping_benchmark_checks_every_system():
     """The stepping benchmark builds the monolithic loop and the three loops (e), runs them beside
-    the native core and checks their results; each system's target is printed with its verdict."""
+    the native core and checks their results; each system's target is printed with its verdict and
+    the range of its rounds' ratios."""
     for name in ("Road", "QuarterCarSemiActive", "Karnopp", "QuarterCarActive", "StateFeedback", "HalfCarActive",
                  "HalfCarLimitedState"):
         fmu_path(name)
