@@ -122,7 +122,7 @@ static FMU_INLINE fmi2Status fmu_get_values(fmi2Component c, const char *call, F
         }
     }
     running = (m->state & FMU_RUNNING) != 0;
-    if (running && (full & FMU_ACCESS_COMPUTED) && (m->outputs_stale || (inputs & m->inputs_changed))) {
+    if (running && (full & FMU_ACCESS_COMPUTED) && fmu_outputs_outdated(m, inputs)) {
         status = fmu_worst(status, fmu_update_outputs(m, call));
         if (status > fmi2Warning) return status;
     } else if (running && alone) {
@@ -393,7 +393,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
         inputs |= a->inputs;
     }
     /* the outputs hook writes the derivatives with the outputs: brought up to date as fmi2GetReal does */
-    if ((m->state & FMU_RUNNING) && (m->outputs_stale || (inputs & m->inputs_changed))) {
+    if ((m->state & FMU_RUNNING) && fmu_outputs_outdated(m, inputs)) {
         status = fmu_update_outputs(m, "fmi2GetRealOutputDerivatives");
         if (status > fmi2Warning) return status;
     }

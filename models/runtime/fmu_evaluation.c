@@ -108,6 +108,12 @@ static fmi2Status fmu_expose_states(FmuInstance *m, const char *call) {
     return fmi2OK;
 }
 
+/* Whether computed values that depend on `inputs` must be computed again before they are read:
+   time, states or parameters changed since the outputs were computed, or one of those inputs. */
+static FMU_INLINE int fmu_outputs_outdated(const FmuInstance *m, uint64_t inputs) {
+    return m->outputs_stale || (inputs & m->inputs_changed) != 0;
+}
+
 /* The state_outputs hook's outputs, when time or states changed since they were computed. */
 static void fmu_update_state_outputs(FmuInstance *m) {
     if (m->outputs_stale != 1) return;
@@ -119,7 +125,7 @@ static void fmu_update_state_outputs(FmuInstance *m) {
    inputs, unless they are already; NaN and Inf are refused when read. */
 static fmi2Status fmu_update_outputs(FmuInstance *m, const char *call) {
     fmi2Status status = fmi2OK;
-    if (!m->outputs_stale && !m->inputs_changed) return fmi2OK;
+    if (!fmu_outputs_outdated(m, UINT64_MAX)) return fmi2OK; /* for any input */
     m->states_unexposed = 1;
     if (model_hooks.outputs) {
         status = model_hooks.outputs(m, m->time, m->x);
